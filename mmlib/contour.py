@@ -1,0 +1,148 @@
+"""The contour P: a planar polyline in the macro base frame, parameterised by arc length s (m).
+
+Corners (tangent jumps) are allowed: they are the reason for the macro-micro split (seed 000 §1–2).
+Loading from files lives in :mod:`mmlib.contour_io`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+DEFAULT_CORNER_DEG = 20.0
+
+
+class ContourError(ValueError):
+    """A contour that cannot be used; the message names the problem."""
+
+
+@dataclass(frozen=True)
+class Contour:
+    """Polyline vertices (N, 2) in metres. A closed contour does not repeat its first vertex."""
+
+    points: np.ndarray = field(compare=False)
+    closed: bool = False
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.points, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 2:
+            raise ContourError(f"contour points must have shape (N, 2), got {p.shape}")
+        if not np.all(np.isfinite(p)):
+            bad = int(np.argmax(~np.all(np.isfinite(p), axis=1)))
+            raise ContourError(f"contour point {bad} is not a finite number (NaN or inf)")
+        # Consecutive repeats carry no geometry (CAD exports are full of them): drop them.
+        keep = np.ones(len(p), dtype=bool)
+        if len(p) > 1:
+            keep[1:] = np.any(np.abs(np.diff(p, axis=0)) > 1e-12, axis=1)
+        p = p[keep]
+        closed = bool(self.closed)
+        if closed and len(p) > 1 and np.allclose(p[0], p[-1], atol=1e-12, rtol=0):
+            p = p[:-1]
+        if len(p) < 2:
+            raise ContourError("contour has fewer than two distinct points")
+        if closed and len(p) < 3:
+            raise ContourError("a closed contour needs at least three distinct points")
+        p.setflags(write=False)
+        object.__setattr__(self, "points", p)
+        object.__setattr__(self, "closed", closed)
+
+    # --- geometry -------------------------------------------------------------------------
+    @cached_property
+    def path_points(self) -> np.ndarray:
+        """Vertices along the path; a closed contour repeats its first vertex at the end."""
+        p = self.points
+        return np.vstack([p, p[:1]]) if self.closed else p
+
+    @cached_property
+    def vertex_s(self) -> np.ndarray:
+        """Cumulative arc length at each vertex of :attr:`path_points` (m)."""
+        d = np.linalg.norm(np.diff(self.path_points, axis=0), axis=1)
+        return np.concatenate([[0.0], np.cumsum(d)])
+
+    @property
+    def length(self) -> float:
+        return float(self.vertex_s[-1])
+
+    def _wrap(self, s: np.ndarray) -> np.ndarray:
+        s = np.asarray(s, dtype=float)
+        if self.closed:
+            L = self.length
+            w = np.mod(s, L)
+            # keep s = L at the end rather than wrapping it to 0
+            return np.where((w == 0) & (s > 0), L, w)
+        return np.clip(s, 0.0, self.length)
+
+    def segment_index(self, s: np.ndarray) -> np.ndarray:
+        vs = self.vertex_s
+        return np.clip(np.searchsorted(vs, self._wrap(s), side="right") - 1, 0, len(vs) - 2)
+
+    def at(self, s: np.ndarray) -> np.ndarray:
+        """Point(s) P(s), shape (..., 2)."""
+        s = self._wrap(s)
+        i = self.segment_index(s)
+        vs, pp = self.vertex_s, self.path_points
+        u = ((s - vs[i]) / (vs[i + 1] - vs[i]))[..., None]
+        return pp[i] * (1.0 - u) + pp[i + 1] * u
+
+    def tangent(self, s: np.ndarray) -> np.ndarray:
+        """Unit tangent of the segment holding s (right-continuous at vertices)."""
+        i = self.segment_index(s)
+        d = np.diff(self.path_points, axis=0)[i]
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    @cached_property
+    def turn_angles(self) -> np.ndarray:
+        """Signed turn angle (rad) at each vertex of :attr:`points`; 0 at open ends."""
+        p = self.points
+        n = len(p)
+        ang = np.zeros(n)
+        if n < 3 and not self.closed:
+            return ang
+        d = np.diff(self.path_points, axis=0)
+        if self.closed:
+            din, dout = np.roll(d, 1, axis=0), d
+            idx = np.arange(n)
+        else:
+            din, dout = d[:-1], d[1:]
+            idx = np.arange(1, n - 1)
+        cross = din[:, 0] * dout[:, 1] - din[:, 1] * dout[:, 0]
+        dot = np.einsum("ij,ij->i", din, dout)
+        ang[idx] = np.arctan2(cross, dot)
+        return ang
+
+    def corners(self, threshold_deg: float = DEFAULT_CORNER_DEG) -> np.ndarray:
+        """Indices into :attr:`points` of vertices whose tangent turns by more than the threshold."""
+        return np.flatnonzero(np.abs(self.turn_angles) > np.radians(threshold_deg))
+
+    def corner_s(self, threshold_deg: float = DEFAULT_CORNER_DEG) -> np.ndarray:
+        return self.vertex_s[self.corners(threshold_deg)]
+
+    def project(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Arc length of the nearest point on P to each query point, and the distance to it."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        a, b = self.path_points[:-1], self.path_points[1:]
+        ab = b - a
+        L2 = np.einsum("ij,ij->i", ab, ab)
+        # (Q, N) projections; fine for the few knots a user snaps at once
+        t = np.clip(np.einsum("qnj,nj->qn", q[:, None, :] - a[None], ab) / L2, 0.0, 1.0)
+        foot = a[None] + t[..., None] * ab[None]
+        dist = np.linalg.norm(q[:, None, :] - foot, axis=2)
+        k = np.argmin(dist, axis=1)
+        rows = np.arange(len(q))
+        s = self.vertex_s[k] + t[rows, k] * np.sqrt(L2[k])
+        return s, dist[rows, k]
+
+    def resample(self, step_m: float) -> np.ndarray:
+        """Arc lengths at roughly ``step_m`` spacing that include every vertex (for drawing)."""
+        vs = self.vertex_s
+        out = [vs[:1]]
+        for a, b in zip(vs[:-1], vs[1:], strict=True):
+            n = max(1, int(np.ceil((b - a) / step_m)))
+            out.append(np.linspace(a, b, n + 1)[1:])
+        return np.concatenate(out)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.points.min(axis=0), self.points.max(axis=0)

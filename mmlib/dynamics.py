@@ -1,0 +1,49 @@
+"""Rigid-body dynamics of the macro arm in the horizontal plane (seed 000 §5, G = 0).
+
+    M(θ) θ̈ + c(θ, θ̇) = τ,   M = [[D11, D12 cos(θ1−θ2)], [D12 cos(θ1−θ2), D22]],
+    c = [D12 sin(θ1−θ2) θ̇2², −D12 sin(θ1−θ2) θ̇1²]   (the squares lost in the scan, SPEC §1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import MacroParams
+
+
+def mass_matrix(theta: np.ndarray, mp: MacroParams) -> np.ndarray:
+    t = np.asarray(theta, dtype=float)
+    c = mp.D12_kgm2 * np.cos(t[..., 0] - t[..., 1])
+    M = np.empty(t.shape[:-1] + (2, 2))
+    M[..., 0, 0] = mp.D11_kgm2
+    M[..., 1, 1] = mp.D22_kgm2
+    M[..., 0, 1] = c
+    M[..., 1, 0] = c
+    return M
+
+
+def coriolis(theta: np.ndarray, omega: np.ndarray, mp: MacroParams) -> np.ndarray:
+    """Coriolis/centrifugal vector c(θ, θ̇) (N·m); quadratic in θ̇, so c(θ, f Ṡ) = c(θ, f) Ṡ²."""
+    t = np.asarray(theta, dtype=float)
+    w = np.asarray(omega, dtype=float)
+    s = mp.D12_kgm2 * np.sin(t[..., 0] - t[..., 1])
+    return np.stack([s * w[..., 1] ** 2, -s * w[..., 0] ** 2], axis=-1)
+
+
+def inverse_dynamics(
+    theta: np.ndarray, omega: np.ndarray, alpha: np.ndarray, mp: MacroParams
+) -> np.ndarray:
+    """τ = M θ̈ + c(θ, θ̇) (eq 12 with G = 0)."""
+    M = mass_matrix(theta, mp)
+    return np.einsum("...ij,...j->...i", M, np.asarray(alpha, dtype=float)) + coriolis(
+        theta, omega, mp
+    )
+
+
+def forward_dynamics(
+    theta: np.ndarray, omega: np.ndarray, tau: np.ndarray, mp: MacroParams
+) -> np.ndarray:
+    """θ̈ = M⁻¹ (τ − c)."""
+    M = mass_matrix(theta, mp)
+    rhs = np.asarray(tau, dtype=float) - coriolis(theta, omega, mp)
+    return np.linalg.solve(M, rhs[..., None])[..., 0]

@@ -1,0 +1,264 @@
+"""Time parameterisation of the macro path under torque limits (seed 000 §3, eqs 8–23).
+
+The path dynamics along the spline parameter S read, per joint i (eq 14):
+
+    τ_i = a_i(S) S̈ + b_i(S) Ṡ² + c_i(S),   a = M' = M f_sp,  b = C' = M f_sh + c(θ, f_sp),  c = G,
+
+with f_sp = J⁻¹ P_s and f_sh = J⁻¹ (P_ss − f_spᵀ H f_sp) (eqs 9–10; SPEC fixes the typo in eq 9).
+Planners work on x = Ṡ² over a grid S_0 … S_N, where x' = 2 S̈ (eqs 18–19). This module holds the
+path-dynamics model, the result type shared by every planner, and the paper's planner.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from .dynamics import coriolis, mass_matrix
+from .kinematics import hessian, ik, jacobian, manipulability, reach_violation
+from .params import MacroParams
+from .split import Spline
+
+Progress = Callable[[float], None] | None
+
+
+class PlanStatus(str, Enum):
+    OK = "ok"
+    INFEASIBLE = "infeasible"  # torque limits cannot hold the path at any speed (or at the ends)
+    UNREACHABLE = "unreachable"  # the macro path leaves the arm's workspace
+    SINGULAR = "singular"  # the macro path passes through (or too near) a singular pose
+
+
+@dataclass(frozen=True)
+class PathDynamics:
+    """Coefficients of eq 14 on the planning grid. Arrays have N+1 rows."""
+
+    S: np.ndarray = field(compare=False)  # spline parameter (m)
+    a: np.ndarray = field(compare=False)  # (N+1, 2) M' (N·m·s²/m)
+    b: np.ndarray = field(compare=False)  # (N+1, 2) C' (N·m·s²/m²)
+    c: np.ndarray = field(compare=False)  # (N+1, 2) G (N·m); zero in the horizontal plane
+    tau_max: np.ndarray = field(compare=False)  # (2,) α τM (N·m), eq 11
+    theta: np.ndarray = field(compare=False)  # (N+1, 2) joint angles on the grid (rad)
+    f_sp: np.ndarray = field(compare=False)  # (N+1, 2) dθ/dS
+    f_sh: np.ndarray = field(compare=False)  # (N+1, 2) d²θ/dS²
+
+    @property
+    def n(self) -> int:
+        return len(self.S) - 1
+
+    def torque(self, sdd: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """τ at the grid points for S̈ and Ṡ² there (eq 14)."""
+        return self.a * np.asarray(sdd)[:, None] + self.b * np.asarray(x)[:, None] + self.c
+
+    def limit_curve(self) -> np.ndarray:
+        """Pointwise bound on Ṡ² at zero S̈ (eq 17 at each grid point); inf where b = 0."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(
+                np.abs(self.b) > 1e-12,
+                (self.tau_max - np.sign(self.b) * self.c) / np.abs(self.b),
+                np.inf,
+            )
+        return np.min(r, axis=1)
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A time parameterisation S(t) given by x = Ṡ² on a grid, constant S̈ between grid points."""
+
+    status: PlanStatus
+    message: str
+    planner: str
+    S: np.ndarray = field(compare=False)  # grid (m)
+    x: np.ndarray = field(compare=False)  # Ṡ² profile (m²/s²)
+    x_limit: np.ndarray = field(compare=False)  # pointwise speed-limit curve (eq 17 / MVC)
+    x_forward: np.ndarray = field(compare=False)  # forward pass (eq 22); may hold nan
+    x_backward: np.ndarray = field(compare=False)  # backward pass (eq 23)
+    v_const: float = 0.0  # constant-speed level (m/s) (paper) or max speed reached (optimal)
+    speed_cap: float | None = None  # m/s, None when lifted
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False)  # time at grid
+
+    @property
+    def ok(self) -> bool:
+        return self.status is PlanStatus.OK
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if self.ok and len(self.t) else float("nan")
+
+    @property
+    def sdot(self) -> np.ndarray:
+        return np.sqrt(np.maximum(self.x, 0.0))
+
+    @property
+    def sddot(self) -> np.ndarray:
+        """S̈ on each grid interval (N,)."""
+        return np.diff(self.x) / (2.0 * np.diff(self.S))
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """S, Ṡ, S̈ at times t (s), exact for the constant-S̈ intervals of the plan."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        k = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2)
+        tau = t - self.t[k]
+        v0 = self.sdot[k]
+        u = self.sddot[k]
+        S = np.minimum(self.S[k] + v0 * tau + 0.5 * u * tau**2, self.S[-1])
+        return S, np.maximum(v0 + u * tau, 0.0), u
+
+
+def grid_for(length_m: float, step_m: float) -> np.ndarray:
+    n = max(2, int(math.ceil(length_m / step_m - 1e-9)))
+    return np.linspace(0.0, length_m, n + 1)
+
+
+def path_dynamics(
+    spline: Spline, mp: MacroParams, step_m: float = 1e-3, S: np.ndarray | None = None
+) -> tuple[PathDynamics | None, PlanStatus, str]:
+    """Evaluate eqs 9–14 on a grid of step ``step_m`` along the macro path.
+
+    Returns (None, status, message) when the path is unreachable or singular.
+    """
+    S = grid_for(spline.length, step_m) if S is None else np.asarray(S, dtype=float)
+    P = spline.evaluate(S, 0)
+    Ps = spline.evaluate(S, 1)
+    Pss = spline.evaluate(S, 2)
+    out = reach_violation(P, mp)
+    if np.any(out):
+        k = int(np.argmax(out))
+        r = float(np.hypot(*P[k]))
+        lo, hi = mp.reach_m
+        return None, PlanStatus.UNREACHABLE, (
+            f"macro path leaves the reach at S = {S[k] * 1e3:.1f} mm "
+            f"(radius {r * 1e3:.1f} mm, reach {lo * 1e3:.1f}–{hi * 1e3:.1f} mm)"
+        )
+    theta = ik(P, mp)
+    w = manipulability(theta, mp)
+    if np.any(w < 1e-3):
+        k = int(np.argmax(w < 1e-3))
+        return None, PlanStatus.SINGULAR, (
+            f"macro path passes through a singular pose at S = {S[k] * 1e3:.1f} mm "
+            f"(arm stretched or folded)"
+        )
+    J = jacobian(theta, mp)
+    H = hessian(theta, mp)
+    f_sp = np.linalg.solve(J, Ps[..., None])[..., 0]  # eq 10
+    quad = np.einsum("ni,nkij,nj->nk", f_sp, H, f_sp)  # f_spᵀ H f_sp, per output k
+    f_sh = np.linalg.solve(J, (Pss - quad)[..., None])[..., 0]
+    M = mass_matrix(theta, mp)
+    a = np.einsum("nij,nj->ni", M, f_sp)  # M' (eq 14)
+    b = np.einsum("nij,nj->ni", M, f_sh) + coriolis(theta, f_sp, mp)  # C'
+    c = np.zeros_like(a)  # G = 0: the arm moves in the horizontal plane
+    tau_max = mp.alpha * mp.tau_limit  # eq 11
+    for arr in (S, a, b, c, tau_max, theta, f_sp, f_sh):
+        arr.setflags(write=False)
+    return PathDynamics(S, a, b, c, tau_max, theta, f_sp, f_sh), PlanStatus.OK, ""
+
+
+def _u_interval(a, b, c, tau, x_prev: float, coef_dx: float) -> tuple[float, float]:
+    """Admissible S̈ at a grid point where Ṡ² = x_prev + coef_dx·S̈ (eqs 22a, 23a).
+
+    Each joint gives −τ ≤ a u + b (x_prev + coef_dx u) + c ≤ τ: a linear interval in u.
+    """
+    lo, hi = -math.inf, math.inf
+    for ai, bi, ci, ti in zip(a, b, c, tau, strict=True):
+        k = ai + coef_dx * bi
+        r0 = bi * x_prev + ci
+        if abs(k) < 1e-12:
+            if abs(r0) > ti * (1 + 1e-9):
+                return math.inf, -math.inf  # no S̈ helps: the speed itself is too high here
+            continue
+        u1, u2 = (-ti - r0) / k, (ti - r0) / k
+        if u1 > u2:
+            u1, u2 = u2, u1
+        lo, hi = max(lo, u1), min(hi, u2)
+    return lo, hi
+
+
+def _times(S: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Time at each grid point for constant S̈ per interval: Δt = 2ΔS / (√x_k + √x_k+1)."""
+    v = np.sqrt(np.maximum(x, 0.0))
+    den = v[:-1] + v[1:]
+    with np.errstate(divide="ignore"):
+        dt = np.where(den > 0, 2.0 * np.diff(S) / den, np.inf)
+    return np.concatenate([[0.0], np.cumsum(dt)])
+
+
+def _forward(pd: PathDynamics, x0: float, x_top: np.ndarray) -> tuple[np.ndarray, int]:
+    """Largest admissible S̈ from x0 (eq 22); returns the pass and the index where it failed (-1)."""
+    n = pd.n
+    xs = np.full(n + 1, np.nan)
+    xs[0] = x0
+    a, b, c, tau = pd.a.tolist(), pd.b.tolist(), pd.c.tolist(), pd.tau_max.tolist()
+    dS = np.diff(pd.S).tolist()
+    top = x_top.tolist()
+    x = x0
+    for j in range(1, n + 1):
+        h2 = 2.0 * dS[j - 1]
+        lo, hi = _u_interval(a[j], b[j], c[j], tau, x, h2)
+        if lo > hi:
+            return xs, j
+        x = min(max(x + h2 * hi, 0.0), top[j])
+        xs[j] = x
+    return xs, -1
+
+
+def _backward(pd: PathDynamics, xn: float, x_top: np.ndarray) -> tuple[np.ndarray, int]:
+    """Smallest admissible S̈ back from xn (eq 23); S decreases."""
+    n = pd.n
+    xs = np.full(n + 1, np.nan)
+    xs[n] = xn
+    a, b, c, tau = pd.a.tolist(), pd.b.tolist(), pd.c.tolist(), pd.tau_max.tolist()
+    dS = np.diff(pd.S).tolist()
+    top = x_top.tolist()
+    x = xn
+    for j in range(n - 1, -1, -1):
+        h2 = 2.0 * dS[j]
+        lo, hi = _u_interval(a[j], b[j], c[j], tau, x, -h2)
+        if lo > hi:
+            return xs, j
+        x = min(max(x - h2 * lo, 0.0), top[j])
+        xs[j] = x
+    return xs, -1
+
+
+def plan_paper(
+    pd: PathDynamics,
+    speed_cap: float | None = 0.53,
+    v0: float = 0.0,
+    vn: float = 0.0,
+) -> PlanResult:
+    """The paper's planner: constant speed from eq 17 (and the cap), forward pass from v0 at the
+    largest admissible S̈ (eq 22), backward pass from vn at the smallest (eq 23), pointwise minimum.
+    """
+    x_lim = pd.limit_curve()
+    cap2 = math.inf if speed_cap is None else float(speed_cap) ** 2
+    x_const = min(float(np.min(x_lim)), cap2)  # eq 17 and the process speed cap
+    empty = np.full(pd.n + 1, np.nan)
+
+    def fail(msg: str, xf=empty, xb=empty) -> PlanResult:
+        return PlanResult(PlanStatus.INFEASIBLE, msg, "paper", pd.S, empty, x_lim, xf, xb,
+                          0.0, speed_cap)
+
+    if not math.isfinite(x_const):
+        return fail("the path sets no speed limit and no speed cap was given")
+    if x_const <= 1e-12:
+        k = int(np.argmin(x_lim))
+        return fail(f"torque limits allow no constant speed at S = {pd.S[k] * 1e3:.1f} mm")
+    top = np.full(pd.n + 1, x_const)
+    xf, kf = _forward(pd, v0**2, top)
+    xb, kb = _backward(pd, vn**2, top)
+    if kf >= 0 or kb >= 0:
+        k = kf if kf >= 0 else kb
+        return fail(f"no admissible acceleration at S = {pd.S[k] * 1e3:.1f} mm", xf, xb)
+    x = np.minimum(np.minimum(xf, xb), top)
+    x[0], x[-1] = v0**2, vn**2
+    t = _times(pd.S, x)
+    if not np.isfinite(t[-1]):
+        return fail("the speed profile stops inside the path")
+    for arr in (x, xf, xb, t):
+        arr.setflags(write=False)
+    return PlanResult(PlanStatus.OK, "", "paper", pd.S, x, x_lim, xf, xb,
+                      math.sqrt(x_const), speed_cap, t)
