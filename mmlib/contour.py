@@ -6,6 +6,7 @@ Loading from files lives in :mod:`mmlib.contour_io`.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -139,7 +140,7 @@ class Contour:
         """Arc lengths at roughly ``step_m`` spacing that include every vertex (for drawing)."""
         vs = self.vertex_s
         out = [vs[:1]]
-        for a, b in zip(vs[:-1], vs[1:], strict=True):
+        for a, b in itertools.pairwise(vs):
             n = max(1, int(np.ceil((b - a) / step_m)))
             out.append(np.linspace(a, b, n + 1)[1:])
         return np.concatenate(out)

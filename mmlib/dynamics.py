@@ -1,7 +1,7 @@
 """Rigid-body dynamics of the macro arm in the horizontal plane (seed 000 §5, G = 0).
 
-    M(θ) θ̈ + c(θ, θ̇) = τ,   M = [[D11, D12 cos(θ1−θ2)], [D12 cos(θ1−θ2), D22]],
-    c = [D12 sin(θ1−θ2) θ̇2², −D12 sin(θ1−θ2) θ̇1²]   (the squares lost in the scan, SPEC §1).
+M(θ) θ̈ + c(θ, θ̇) = τ,   M = [[D11, D12 cos(θ1−θ2)], [D12 cos(θ1−θ2), D22]],
+c = [D12 sin(θ1−θ2) θ̇2², −D12 sin(θ1−θ2) θ̇1²]   (the squares lost in the scan, SPEC §1).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from .params import MacroParams
 def mass_matrix(theta: np.ndarray, mp: MacroParams) -> np.ndarray:
     t = np.asarray(theta, dtype=float)
     c = mp.D12_kgm2 * np.cos(t[..., 0] - t[..., 1])
-    M = np.empty(t.shape[:-1] + (2, 2))
+    M = np.empty((*t.shape[:-1], 2, 2))
     M[..., 0, 0] = mp.D11_kgm2
     M[..., 1, 1] = mp.D22_kgm2
     M[..., 0, 1] = c

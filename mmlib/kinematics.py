@@ -50,7 +50,7 @@ def jacobian(theta: np.ndarray, mp: MacroParams) -> np.ndarray:
     t = np.asarray(theta, dtype=float)
     s1, c1 = np.sin(t[..., 0]), np.cos(t[..., 0])
     s2, c2 = np.sin(t[..., 1]), np.cos(t[..., 1])
-    J = np.empty(t.shape[:-1] + (2, 2))
+    J = np.empty((*t.shape[:-1], 2, 2))
     J[..., 0, 0] = -mp.l1_m * s1
     J[..., 0, 1] = -mp.l2_m * s2
     J[..., 1, 0] = mp.l1_m * c1
@@ -61,7 +61,7 @@ def jacobian(theta: np.ndarray, mp: MacroParams) -> np.ndarray:
 def hessian(theta: np.ndarray, mp: MacroParams) -> np.ndarray:
     """H[k, i, j] = ∂²f_k/∂θi∂θj, shape (..., 2, 2, 2) (eq 9). Absolute angles decouple: diagonal."""
     t = np.asarray(theta, dtype=float)
-    H = np.zeros(t.shape[:-1] + (2, 2, 2))
+    H = np.zeros((*t.shape[:-1], 2, 2, 2))
     H[..., 0, 0, 0] = -mp.l1_m * np.cos(t[..., 0])
     H[..., 0, 1, 1] = -mp.l2_m * np.cos(t[..., 1])
     H[..., 1, 0, 0] = -mp.l1_m * np.sin(t[..., 0])
@@ -95,7 +95,9 @@ def galvo_ik(offset_m: np.ndarray, up: MicroParams) -> np.ndarray:
     return np.degrees(np.stack([a1, a2], axis=-1))
 
 
-def spot(theta: np.ndarray, theta_m_deg: np.ndarray, mp: MacroParams, up: MicroParams) -> np.ndarray:
+def spot(
+    theta: np.ndarray, theta_m_deg: np.ndarray, mp: MacroParams, up: MicroParams
+) -> np.ndarray:
     """Laser spot in the base frame: macro tip plus the galvo offset rotated by θM2 (seed 000 §5)."""
     t = np.asarray(theta, dtype=float)
     return fk(t, mp) + rot(t[..., 1], galvo_fk(theta_m_deg, up))

@@ -120,7 +120,7 @@ class RobotParams:
     @property
     def oversample(self) -> int:
         """Micro periods per macro period (an integer by construction)."""
-        return int(round(self.macro.period_s / self.micro.period_s))
+        return round(self.macro.period_s / self.micro.period_s)
 
     def __post_init__(self) -> None:
         n = self.macro.period_s / self.micro.period_s

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from .split import Spline
 Progress = Callable[[float], None] | None
 
 
-class PlanStatus(str, Enum):
+class PlanStatus(StrEnum):
     OK = "ok"
     INFEASIBLE = "infeasible"  # torque limits cannot hold the path at any speed (or at the ends)
     UNREACHABLE = "unreachable"  # the macro path leaves the arm's workspace
@@ -110,8 +110,20 @@ class PlanResult:
 
 
 def grid_for(length_m: float, step_m: float) -> np.ndarray:
-    n = max(2, int(math.ceil(length_m / step_m - 1e-9)))
+    n = max(2, math.ceil(length_m / step_m - 1e-9))
     return np.linspace(0.0, length_m, n + 1)
+
+
+def path_derivatives(
+    theta: np.ndarray, Ps: np.ndarray, Pss: np.ndarray, mp: MacroParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """f_sp = dθ/dS and f_sh = d²θ/dS² from the path's derivatives (eqs 9–10)."""
+    J = jacobian(theta, mp)
+    H = hessian(theta, mp)
+    f_sp = np.linalg.solve(J, Ps[..., None])[..., 0]  # eq 10
+    quad = np.einsum("...i,...kij,...j->...k", f_sp, H, f_sp)  # f_spᵀ H f_sp per output k
+    f_sh = np.linalg.solve(J, (Pss - quad)[..., None])[..., 0]
+    return f_sp, f_sh
 
 
 def path_dynamics(
@@ -130,23 +142,27 @@ def path_dynamics(
         k = int(np.argmax(out))
         r = float(np.hypot(*P[k]))
         lo, hi = mp.reach_m
-        return None, PlanStatus.UNREACHABLE, (
-            f"macro path leaves the reach at S = {S[k] * 1e3:.1f} mm "
-            f"(radius {r * 1e3:.1f} mm, reach {lo * 1e3:.1f}–{hi * 1e3:.1f} mm)"
+        return (
+            None,
+            PlanStatus.UNREACHABLE,
+            (
+                f"macro path leaves the reach at S = {S[k] * 1e3:.1f} mm "
+                f"(radius {r * 1e3:.1f} mm, reach {lo * 1e3:.1f}–{hi * 1e3:.1f} mm)"
+            ),
         )
     theta = ik(P, mp)
     w = manipulability(theta, mp)
     if np.any(w < 1e-3):
         k = int(np.argmax(w < 1e-3))
-        return None, PlanStatus.SINGULAR, (
-            f"macro path passes through a singular pose at S = {S[k] * 1e3:.1f} mm "
-            f"(arm stretched or folded)"
+        return (
+            None,
+            PlanStatus.SINGULAR,
+            (
+                f"macro path passes through a singular pose at S = {S[k] * 1e3:.1f} mm "
+                f"(arm stretched or folded)"
+            ),
         )
-    J = jacobian(theta, mp)
-    H = hessian(theta, mp)
-    f_sp = np.linalg.solve(J, Ps[..., None])[..., 0]  # eq 10
-    quad = np.einsum("ni,nkij,nj->nk", f_sp, H, f_sp)  # f_spᵀ H f_sp, per output k
-    f_sh = np.linalg.solve(J, (Pss - quad)[..., None])[..., 0]
+    f_sp, f_sh = path_derivatives(theta, Ps, Pss, mp)
     M = mass_matrix(theta, mp)
     a = np.einsum("nij,nj->ni", M, f_sp)  # M' (eq 14)
     b = np.einsum("nij,nj->ni", M, f_sh) + coriolis(theta, f_sp, mp)  # C'
@@ -239,8 +255,9 @@ def plan_paper(
     empty = np.full(pd.n + 1, np.nan)
 
     def fail(msg: str, xf=empty, xb=empty) -> PlanResult:
-        return PlanResult(PlanStatus.INFEASIBLE, msg, "paper", pd.S, empty, x_lim, xf, xb,
-                          0.0, speed_cap)
+        return PlanResult(
+            PlanStatus.INFEASIBLE, msg, "paper", pd.S, empty, x_lim, xf, xb, 0.0, speed_cap
+        )
 
     if not math.isfinite(x_const):
         return fail("the path sets no speed limit and no speed cap was given")
@@ -260,5 +277,6 @@ def plan_paper(
         return fail("the speed profile stops inside the path")
     for arr in (x, xf, xb, t):
         arr.setflags(write=False)
-    return PlanResult(PlanStatus.OK, "", "paper", pd.S, x, x_lim, xf, xb,
-                      math.sqrt(x_const), speed_cap, t)
+    return PlanResult(
+        PlanStatus.OK, "", "paper", pd.S, x, x_lim, xf, xb, math.sqrt(x_const), speed_cap, t
+    )

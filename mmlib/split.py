@@ -7,7 +7,7 @@ Between knots i−1 and i, contour arc length s maps linearly onto the spline pa
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 from scipy.linalg import solve_banded
@@ -15,7 +15,7 @@ from scipy.linalg import solve_banded
 from .contour import Contour
 
 
-class EndCondition(str, Enum):
+class EndCondition(StrEnum):
     NATURAL = "natural"  # eq 5b with X''0 = X''n = 0 (eq 7)
     CLAMPED = "clamped"  # eq 5a with the contour's end tangents (eq 6)
     PERIODIC = "periodic"  # closed contours
@@ -63,7 +63,7 @@ class Spline:
         if order == 2:  # eq 2
             return a * M0 + b * M1
         if order == 3:
-            return np.broadcast_to((M1 - M0) / h, S.shape + (2,)).copy()
+            return np.broadcast_to((M1 - M0) / h, (*S.shape, 2)).copy()
         raise ValueError("order must be 0..3")
 
     def s_to_S(self, s: np.ndarray) -> np.ndarray:

@@ -1,0 +1,188 @@
+"""The ``mmlib`` command: the macro-micro pipeline and the dual-arm simulation, headless (SPEC §3).
+
+Bad input ends with exit status 2 and one line on stderr that names the problem, no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .contour import ContourError
+from .params import DEFAULT_ROBOT_FILE, load_robot
+
+EXIT_BAD_INPUT = 2
+
+
+class UsageError(Exception):
+    """Bad input from the user; the message is printed as one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, not argparse's usage block
+        raise UsageError(message)
+
+
+def _speed(text: str) -> float | None:
+    if text.strip().lower() in ("none", "off", "inf"):
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        msg = f"speed must be a number of m/s or 'none', got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"speed must be positive, got {text!r}")
+    return v
+
+
+def _add_run(sub) -> None:
+    p = sub.add_parser("run", help="split, plan, simulate and export a contour")
+    p.add_argument("contour", help="contour file: CSV (x_mm,y_mm or x_m,y_m), SVG or DXF")
+    p.add_argument("--knots", help="knots file: CSV with s_m, or x_mm,y_mm / x_m,y_m points")
+    p.add_argument("--no-split", action="store_true", help="unsplit baseline: micro held at zero")
+    p.add_argument("--planner", choices=("paper", "optimal"), default="paper")
+    p.add_argument(
+        "--speed",
+        type=_speed,
+        default=0.53,
+        metavar="M_PER_S|none",
+        help="process speed cap (default 0.53 m/s; 'none' lifts it)",
+    )
+    p.add_argument(
+        "--end",
+        choices=("natural", "clamped", "periodic"),
+        default=None,
+        help="spline end condition (default: periodic if closed, else natural)",
+    )
+    p.add_argument(
+        "--micro-mode",
+        choices=("interp", "feedforward"),
+        default="feedforward",
+        help="interp: the paper's target interpolation; feedforward: galvo inverse "
+        "model with prediction (default)",
+    )
+    p.add_argument("--no-voltage-limit", action="store_true", help="do not clip galvo commands")
+    p.add_argument("--no-quantization", action="store_true", help="ideal macro encoders")
+    p.add_argument("--grid-step", type=float, default=1e-3, metavar="M", help="ΔS (default 1 mm)")
+    p.add_argument("--alpha", type=float, default=None, help="planning reserve α (default 0.8)")
+    p.add_argument("--robot", default=str(DEFAULT_ROBOT_FILE), help="robot description (TOML)")
+    p.add_argument("--out", help="planned trajectory CSV")
+    p.add_argument("--sim-out", help="simulation CSV")
+    p.add_argument("--summary", help="summary JSON")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+
+
+def _progress_printer(enabled: bool):
+    if not enabled:
+        return None
+
+    def show(frac: float) -> None:
+        sys.stderr.write(f"\r[mmlib] {frac * 100:5.1f} %")
+        if frac >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show
+
+
+def _write(path: str | None, text: str) -> None:
+    if path:
+        Path(path).write_text(text, encoding="utf-8")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .contour_io import load_contour
+    from .export import simulation_csv, summary_json, trajectory_csv
+    from .knots import load_knots
+    from .pipeline import Design, PlanOptions, run
+
+    robot = load_robot(args.robot)
+    if args.alpha is not None:
+        robot = robot.replace(alpha=args.alpha)
+    contour = load_contour(args.contour)
+    knots = load_knots(args.knots, contour) if args.knots else None
+    opts = PlanOptions(
+        split=not args.no_split,
+        end=args.end,
+        planner=args.planner,
+        speed_cap=args.speed,
+        grid_step_m=args.grid_step,
+        micro_mode=args.micro_mode,
+        voltage_limit=not args.no_voltage_limit,
+        encoder_quantization=not args.no_quantization,
+    )
+    res = run(
+        Design(contour, knots, robot, opts),
+        progress=_progress_printer(sys.stderr.isatty() and not args.quiet),
+    )
+    if res.traj is not None:
+        _write(args.out, trajectory_csv(res.traj))
+    if res.sim is not None:
+        _write(args.sim_out, simulation_csv(res.sim))
+    _write(args.summary, summary_json(res.summary))
+    if not res.ok:
+        raise UsageError(f"{res.status}: {res.message}")
+    if not args.quiet:
+        s = res.summary
+        print(
+            f"{contour.name or Path(args.contour).name}: {s['path_length_m'] * 1e3:.1f} mm in "
+            f"{s['duration_s']:.3f} s (v_const {s['v_const_m_s']:.3f} m/s, {s['planner']} "
+            f"planner, {'split' if s['split'] else 'unsplit'}); max error "
+            f"{s['max_err_mm']:.4f} mm, rms {s['rms_err_mm']:.4f} mm; micro offset "
+            f"{s['max_micro_offset_mm']:.2f} of ±{s['field_limit_mm']:.2f} mm; computed in "
+            f"{s['timings_ms']['total']:.0f} ms"
+        )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="mmlib", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_run(sub)
+    try:
+        from .dualarm import cli as dual_cli
+    except ImportError:  # the dual-arm package is optional at import time
+        dual_cli = None
+    if dual_cli is not None:
+        p = sub.add_parser("dualarm", help="dual-arm coordinated carrying (seed 001)")
+        dual_cli.add_arguments(p)
+        p.set_defaults(func=dual_cli.run)
+    sub.choices["run"].set_defaults(func=cmd_run)
+    for name in ("batch", "sweep"):
+        try:
+            mod = __import__(f"mmlib.{name}", fromlist=["add_arguments"])
+        except ImportError:
+            continue
+        p = sub.add_parser(name, help=(mod.__doc__ or "").splitlines()[0])
+        mod.add_arguments(p)
+        p.set_defaults(func=mod.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args) or 0)
+    except UsageError as e:
+        msg = str(e)
+    except (ContourError, ValueError) as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+    except FileNotFoundError as e:
+        msg = f"no such file: {e.filename}"
+    except (IsADirectoryError, PermissionError) as e:
+        msg = f"cannot read {e.filename}: {e.strerror}"
+    except OSError as e:
+        msg = f"cannot write or read a file: {e}"
+    except KeyboardInterrupt:
+        sys.stderr.write("mmlib: interrupted\n")
+        return 130
+    sys.stderr.write(f"mmlib: error: {msg}\n")
+    return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

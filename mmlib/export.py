@@ -1,0 +1,71 @@
+"""CSV and JSON exports with the columns and keys of SPEC §3 (order kept exactly)."""
+
+from __future__ import annotations
+
+import io
+import json
+from typing import Any
+
+import numpy as np
+
+from .micro import Trajectory
+from .simulate import SimResult
+
+TRAJECTORY_COLUMNS = (
+    "t_s", "s_m", "S_m", "x_spot_m", "y_spot_m", "x_macro_m", "y_macro_m",
+    "theta_M1_rad", "theta_M2_rad", "omega_M1_rad_s", "omega_M2_rad_s",
+    "alpha_M1_rad_s2", "alpha_M2_rad_s2", "tau_M1_Nm", "tau_M2_Nm",
+    "x_micro_m", "y_micro_m", "theta_m1_deg", "theta_m2_deg",
+)  # fmt: skip
+
+SIMULATION_COLUMNS = (
+    "t_s", "x_spot_m", "y_spot_m", "x_target_m", "y_target_m", "err_m",
+    "theta_M1_rad", "theta_M2_rad", "tau_M1_Nm", "tau_M2_Nm",
+    "theta_m1_deg", "theta_m2_deg", "u_m1_V", "u_m2_V",
+)  # fmt: skip
+
+
+def _csv(columns: tuple[str, ...], table: np.ndarray) -> str:
+    buf = io.StringIO()
+    buf.write(",".join(columns) + "\n")
+    np.savetxt(buf, table, delimiter=",", fmt="%.10g")
+    return buf.getvalue()
+
+
+def trajectory_table(traj: Trajectory) -> np.ndarray:
+    return np.column_stack([
+        traj.t, traj.s, traj.S, traj.spot, traj.macro, traj.theta, traj.omega,
+        traj.alpha, traj.tau, traj.micro, traj.theta_m_deg,
+    ])  # fmt: skip
+
+
+def simulation_table(sim: SimResult) -> np.ndarray:
+    return np.column_stack([
+        sim.t, sim.spot, sim.target, sim.err, sim.theta, sim.tau, sim.theta_m_deg, sim.u_m,
+    ])  # fmt: skip
+
+
+def trajectory_csv(traj: Trajectory) -> str:
+    """The planned trajectory CSV (`--out`, the designer's export), one row per micro period."""
+    return _csv(TRAJECTORY_COLUMNS, trajectory_table(traj))
+
+
+def simulation_csv(sim: SimResult) -> str:
+    """The simulation CSV (`--sim-out`); tau is the torque applied after clipping."""
+    return _csv(SIMULATION_COLUMNS, simulation_table(sim))
+
+
+def summary_json(summary: dict[str, Any]) -> str:
+    return json.dumps(summary, indent=2, allow_nan=False) + "\n"
+
+
+def read_csv_table(text: str) -> dict[str, np.ndarray]:
+    """Read one of our CSVs back into columns (header names → arrays)."""
+    lines = text.splitlines()
+    if not lines:
+        raise ValueError("empty CSV")
+    header = [h.strip() for h in lines[0].split(",")]
+    data = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2)
+    if data.shape[1] != len(header):
+        raise ValueError("CSV rows do not match the header")
+    return {h: data[:, i] for i, h in enumerate(header)}

@@ -1,0 +1,278 @@
+"""Closed-loop simulation of the macro-micro robot (seed 000 §4, eqs 24–26).
+
+Macro: PD + feedforward (eq 24) at the macro period with zero-order hold, torques clipped at τM,
+the rigid-body plant integrated by RK4 with sub-steps (dense output by cubic Hermite).
+Micro: each galvo axis is the linear servo a θ̈ + b θ̇ + k θ = g k u (deg, V), discretised exactly
+(zero-order hold) at the micro period; its command corrects the macro's measured error online
+(eqs 25–26). The micro does not act on the macro, so the macro runs first and the micro after it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+from scipy.signal import cont2discrete, lfilter
+
+from .kinematics import fk, galvo_fk, galvo_ik, rot
+from .kinematics import spot as spot_position
+from .micro import Trajectory
+from .params import MacroParams, MicroParams, RobotParams
+
+
+class MicroMode(StrEnum):
+    INTERP = "interp"  # the paper: target interpolated within each macro period (baseline)
+    FEEDFORWARD = "feedforward"  # galvo inverse model + prediction of the macro over the period
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    split: bool = True  # False: micro held at zero (the unsplit baseline)
+    micro_mode: MicroMode = MicroMode.FEEDFORWARD
+    voltage_limit: bool = True  # clip galvo commands at ±voltage_limit_V
+    encoder_quantization: bool = True  # macro encoders at 2**encoder_bits counts per turn
+    substeps: int = 4  # RK4 steps per macro period
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Simulated motion, one row per micro period."""
+
+    t: np.ndarray = field(compare=False)  # s
+    spot: np.ndarray = field(compare=False)  # (n, 2) simulated spot (m)
+    target: np.ndarray = field(compare=False)  # (n, 2) spot target (m)
+    err: np.ndarray = field(compare=False)  # (n,) |spot − target| (m)
+    theta: np.ndarray = field(compare=False)  # (n, 2) true macro angles (rad)
+    tau: np.ndarray = field(compare=False)  # (n, 2) applied torque after clipping (N·m)
+    theta_m_deg: np.ndarray = field(compare=False)  # (n, 2) mirror angles (deg)
+    u_m: np.ndarray = field(compare=False)  # (n, 2) galvo command (V)
+    tau_saturated_fraction: float = 0.0  # share of macro periods with a torque at its limit
+    u_saturated_fraction: float = 0.0  # share of micro periods with a command at its limit
+
+    @property
+    def max_err(self) -> float:
+        return float(np.max(self.err))
+
+    @property
+    def rms_err(self) -> float:
+        return float(np.sqrt(np.mean(self.err**2)))
+
+
+# --- macro -------------------------------------------------------------------------------------
+def _rk4_macro(mp: MacroParams, th, w, tau, h: float, n: int, out_th, out_w, row: int) -> tuple:
+    """n RK4 steps of M θ̈ + c = τ with constant τ; writes states at step ends from ``row``."""
+    D11, D12, D22 = mp.D11_kgm2, mp.D12_kgm2, mp.D22_kgm2
+    t1, t2 = tau
+    det0 = D11 * D22
+
+    def acc(a1: float, a2: float, v1: float, v2: float) -> tuple[float, float]:
+        d = a1 - a2
+        c, s = math.cos(d), math.sin(d)
+        m12 = D12 * c
+        r1 = t1 - D12 * s * v2 * v2
+        r2 = t2 + D12 * s * v1 * v1
+        inv = 1.0 / (det0 - m12 * m12)
+        return (D22 * r1 - m12 * r2) * inv, (D11 * r2 - m12 * r1) * inv
+
+    x1, x2 = th
+    v1, v2 = w
+    hh = 0.5 * h
+    for i in range(n):
+        k1a, k1b = acc(x1, x2, v1, v2)
+        k2a, k2b = acc(x1 + hh * v1, x2 + hh * v2, v1 + hh * k1a, v2 + hh * k1b)
+        p1, p2 = v1 + hh * k1a, v2 + hh * k1b
+        k3a, k3b = acc(x1 + hh * p1, x2 + hh * p2, v1 + hh * k2a, v2 + hh * k2b)
+        q1, q2 = v1 + hh * k2a, v2 + hh * k2b
+        r1, r2 = v1 + h * k3a, v2 + h * k3b
+        k4a, k4b = acc(x1 + h * q1, x2 + h * q2, r1, r2)
+        x1 += h / 6.0 * (v1 + 2 * p1 + 2 * q1 + r1)
+        x2 += h / 6.0 * (v2 + 2 * p2 + 2 * q2 + r2)
+        v1 += h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a)
+        v2 += h / 6.0 * (k1b + 2 * k2b + 2 * k3b + k4b)
+        out_th[row + i] = (x1, x2)
+        out_w[row + i] = (v1, v2)
+    return (x1, x2), (v1, v2)
+
+
+@dataclass(frozen=True)
+class MacroRun:
+    theta_meas: np.ndarray  # (K+1, 2) encoder readings at the macro samples
+    omega_meas: np.ndarray  # (K+1, 2) velocity estimates at the macro samples
+    tau: np.ndarray  # (K, 2) applied torque per macro period
+    sub_t: np.ndarray  # (K·n+1,) sub-step times
+    sub_theta: np.ndarray  # true state at sub-steps
+    sub_omega: np.ndarray
+    saturated_fraction: float
+
+
+def simulate_macro(
+    traj: Trajectory, robot: RobotParams, *, quantize: bool = True, substeps: int = 4
+) -> MacroRun:
+    """PD + feedforward (eq 24) at the macro period on the rigid plant; the arm starts on the plan."""
+    mp = robot.macro
+    T, os_ = mp.period_s, robot.oversample
+    rows = np.arange(0, len(traj.t), os_)
+    K = len(rows) - 1
+    th_d = traj.theta[rows].tolist()
+    w_d = traj.omega[rows].tolist()
+    ff = traj.tau[rows].tolist()  # M(θd) θ̈d + c(θd, θ̇d): the planned torque (eq 24)
+    kp1, kp2 = mp.kp
+    kv1, kv2 = mp.kv
+    lim1, lim2 = mp.tau_limit_Nm
+    lsb = 2.0 * math.pi / 2**mp.encoder_bits if quantize else 0.0
+    n = max(1, int(substeps))
+    sub_th = np.empty((K * n + 1, 2))
+    sub_w = np.empty((K * n + 1, 2))
+    th, w = tuple(th_d[0]), tuple(w_d[0])
+    sub_th[0], sub_w[0] = th, w
+    meas = np.empty((K + 1, 2))
+    vel = np.empty((K + 1, 2))
+    taus = np.empty((K, 2))
+    prev = None
+    sat = 0
+    for k in range(K + 1):
+        if quantize:
+            m = (round(th[0] / lsb) * lsb, round(th[1] / lsb) * lsb)
+            # velocity from encoder differences, as a drive computes it
+            v = w_d[0] if prev is None else ((m[0] - prev[0]) / T, (m[1] - prev[1]) / T)
+        else:
+            m, v = th, w
+        meas[k], vel[k] = m, v
+        prev = m
+        if k == K:
+            break
+        e1, e2 = th_d[k][0] - m[0], th_d[k][1] - m[1]
+        de1, de2 = w_d[k][0] - v[0], w_d[k][1] - v[1]
+        t1 = kp1 * e1 + kv1 * de1 + ff[k][0]  # eq 24
+        t2 = kp2 * e2 + kv2 * de2 + ff[k][1]
+        c1, c2 = min(max(t1, -lim1), lim1), min(max(t2, -lim2), lim2)
+        sat += (c1 != t1) or (c2 != t2)
+        taus[k] = (c1, c2)
+        th, w = _rk4_macro(mp, th, w, (c1, c2), T / n, n, sub_th, sub_w, 1 + k * n)
+    sub_t = np.arange(K * n + 1) * (T / n)
+    return MacroRun(meas, vel, taus, sub_t, sub_th, sub_w, sat / max(K, 1))
+
+
+def hermite(t: np.ndarray, tk: np.ndarray, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Cubic Hermite dense output of a state sampled at tk (uniform) with derivative dy."""
+    h = tk[1] - tk[0]
+    i = np.clip(((t - tk[0]) / h).astype(int), 0, len(tk) - 2)
+    u = ((t - tk[i]) / h)[:, None]
+    h00 = 2 * u**3 - 3 * u**2 + 1
+    h10 = u**3 - 2 * u**2 + u
+    h01 = -2 * u**3 + 3 * u**2
+    h11 = u**3 - u**2
+    return h00 * y[i] + h10 * h * dy[i] + h01 * y[i + 1] + h11 * h * dy[i + 1]
+
+
+# --- micro -------------------------------------------------------------------------------------
+def galvo_filter(up: MicroParams) -> tuple[np.ndarray, np.ndarray]:
+    """ZOH discretisation of θ/u = g k / (a s² + b s + k) at the micro period (exact)."""
+    num = [up.input_coeff]
+    den = [up.inertia, up.damping, up.stiffness]
+    numd, dend, _ = cont2discrete((num, den), up.period_s, method="zoh")
+    return np.ravel(numd), np.ravel(dend)
+
+
+def _galvo_response(u: np.ndarray, up: MicroParams) -> np.ndarray:
+    """Mirror angle (deg) for commands u (n, 2), starting at rest in equilibrium with u[0]."""
+    b, a = galvo_filter(up)
+    u0 = u[:1]
+    return u0 * up.gain_deg_per_V + lfilter(b, a, u - u0, axis=0)
+
+
+def _predicted_targets(
+    traj: Trajectory, run: MacroRun, robot: RobotParams, mode: MicroMode, span: np.ndarray
+) -> np.ndarray:
+    """Mirror angles (deg) wanted at micro rows k·os + span for each macro sample k (K, len(span), 2).
+
+    The macro's tip is estimated from the measured error at sample k (eq 25): held constant
+    (interp) or extrapolated with the measured error rate (feedforward), then the offset that puts
+    the spot on its target is turned into mirror angles (eq 26).
+    """
+    mp, up = robot.macro, robot.micro
+    os_ = robot.oversample
+    n = len(traj.t)
+    K = len(run.theta_meas) - 1
+    rows = np.arange(K)[:, None] * os_ + span[None, :]
+    rows_c = np.clip(rows, 0, n - 1)
+    th_d_k = traj.theta[np.arange(K) * os_]  # reference at the samples
+    e_k = th_d_k - run.theta_meas[:K]  # joint error θd − θ (eq 25, in joint space)
+    e = np.broadcast_to(e_k[:, None, :], (*rows.shape, 2))
+    if mode is MicroMode.FEEDFORWARD:
+        # error rate from the last two samples: an encoder difference lags by half a period, so
+        # compare it with the reference difference over the same period, not with ω_d(t_k)
+        de_k = np.vstack([np.zeros((1, 2)), np.diff(e_k, axis=0)]) / robot.macro.period_s
+        dt = (span * robot.micro.period_s)[None, :, None]
+        e = e + de_k[:, None, :] * dt
+    th_est = traj.theta[rows_c] - e
+    off = rot(-th_est[..., 1], traj.spot[rows_c] - fk(th_est, mp))
+    return galvo_ik(off, up)
+
+
+def _micro_commands_interp(traj, run, robot) -> np.ndarray:
+    """Paper baseline: at sample k aim for the target of sample k+1; ramp linearly to it."""
+    os_ = robot.oversample
+    up = robot.micro
+    ends = _predicted_targets(traj, run, robot, MicroMode.INTERP, np.array([os_]))[:, 0, :]
+    start = np.vstack([traj.theta_m_deg[:1], ends[:-1]])
+    j = (np.arange(os_) / os_)[None, :, None]
+    cmd = start[:, None, :] + (ends - start)[:, None, :] * j
+    cmd = np.vstack([cmd.reshape(-1, 2), ends[-1:]])
+    return cmd / up.gain_deg_per_V
+
+
+def _micro_commands_feedforward(traj, run, robot) -> np.ndarray:
+    """Inverse galvo model on the predicted wanted angles, evaluated half a period ahead (ZOH)."""
+    os_ = robot.oversample
+    up = robot.micro
+    h = up.period_s
+    span = np.arange(-1, os_ + 2)  # rows k·os−1 … k·os+os+1 for the differences
+    y = _predicted_targets(traj, run, robot, MicroMode.FEEDFORWARD, span)
+    # u[n] holds over [t_n, t_n+h]: evaluate the inverse model at its middle, t_n + h/2
+    yn, yn1 = y[:, 1:-2], y[:, 2:-1]
+    ym, yn2 = y[:, :-3], y[:, 3:]
+    val = 0.5 * (yn + yn1)
+    dval = (yn1 - yn) / h
+    ddval = 0.5 * ((yn1 - 2 * yn + ym) + (yn2 - 2 * yn1 + yn)) / h**2
+    u = (up.inertia * ddval + up.damping * dval + up.stiffness * val) / up.input_coeff
+    u = u.reshape(-1, 2)
+    return np.vstack([u, u[-1:]])
+
+
+def simulate(traj: Trajectory, robot: RobotParams, options: SimOptions | None = None) -> SimResult:
+    """Simulate the plan in closed loop; see the module docstring."""
+    opt = options or SimOptions()
+    mp, up = robot.macro, robot.micro
+    run = simulate_macro(traj, robot, quantize=opt.encoder_quantization, substeps=opt.substeps)
+    t = traj.t
+    theta = hermite(t, run.sub_t, run.sub_theta, run.sub_omega)
+    os_ = robot.oversample
+    tau = np.vstack([np.repeat(run.tau, os_, axis=0), run.tau[-1:]])
+    if opt.split:
+        mode = MicroMode(opt.micro_mode)
+        if mode is MicroMode.INTERP:
+            u = _micro_commands_interp(traj, run, robot)
+        else:
+            u = _micro_commands_feedforward(traj, run, robot)
+        # the mirrors cannot be commanded past their mechanical range
+        umax_mirror = up.mirror_limit_deg / up.gain_deg_per_V
+        u = np.clip(u, -umax_mirror * 1.02, umax_mirror * 1.02)
+        u_sat = 0.0
+        if opt.voltage_limit:
+            sat = np.abs(u) >= up.voltage_limit_V
+            u_sat = float(np.mean(np.any(sat, axis=1)))
+            u = np.clip(u, -up.voltage_limit_V, up.voltage_limit_V)
+        theta_m = _galvo_response(u, up)
+    else:
+        u = np.zeros((len(t), 2))
+        theta_m = np.zeros((len(t), 2))
+        u_sat = 0.0
+    spot = spot_position(theta, theta_m, mp, up)
+    err = np.linalg.norm(spot - traj.spot, axis=1)
+    return SimResult(t, spot, traj.spot, err, theta, tau, theta_m, u, run.saturated_fraction, u_sat)
+
+
+__all__ = ["MicroMode", "SimOptions", "SimResult", "galvo_fk", "simulate", "simulate_macro"]
