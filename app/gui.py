@@ -1,0 +1,801 @@
+"""One browser tab of the designer: its state, worker, panels, plots and scene.
+
+Every handle here belongs to ``client.gui`` / ``client.scene``, so tabs never share anything but the
+read-only robot description. GUI callbacks run in viser's thread pool; they only edit the state
+(under the tab's lock) and submit it to the tab's worker, which runs the pipeline and applies the
+newest result to the plots and the scene.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import html
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import viser
+
+from mmlib import contour_io
+from mmlib import knots as mk
+from mmlib.contour import Contour, ContourError
+from mmlib.export import simulation_csv, trajectory_csv
+from mmlib.params import ASSETS_DIR, RobotParams
+from mmlib.pipeline import PlanOptions, run
+
+from .plots import PlotPanel
+from .scene import SceneView
+from .state import (
+    END_CONDITIONS,
+    MICRO_MODES,
+    PLANNERS,
+    DesignFileError,
+    DesignState,
+    Params,
+    Placement,
+    Source,
+)
+from .worker import JobResult, Worker
+
+MAX_UPLOAD_BYTES = 20_000_000
+CONTOURS_DIR = ASSETS_DIR / "contours"
+DEFAULT_CONTOUR = CONTOURS_DIR / "paper_fig2.csv"
+RESULT_STATUSES = ("ok", "field")  # results that carry a simulation to show
+EXPORT_WAIT_S = 60.0
+
+
+def example_files() -> list[Path]:
+    return sorted(p for p in CONTOURS_DIR.glob("*") if p.suffix.lower() in (".csv", ".svg", ".dxf"))
+
+
+def default_params(robot: RobotParams) -> Params:
+    o = PlanOptions()
+    return Params.from_robot(
+        robot,
+        speed_cap_m_s=o.speed_cap,
+        planner=o.planner,
+        grid_step_mm=o.grid_step_m * 1e3,
+        micro_mode=o.micro_mode,
+        voltage_limit=o.voltage_limit,
+        encoder_quantization=o.encoder_quantization,
+    )
+
+
+def load_source(data: bytes, filename: str, placement: Placement | None, robot: RobotParams):
+    """Contour and effective placement for file bytes (CSV as given, drawings placed)."""
+    ext = Path(filename).suffix.lower().lstrip(".")
+    if ext not in contour_io.SUPPORTED_TYPES:
+        raise ContourError(f"{filename}: unsupported file type (use CSV, SVG or DXF)")
+    cp = None
+    if ext != "csv" and placement is not None and placement.offset_mm is not None:
+        cp = contour_io.Placement(
+            offset_m=tuple(v * 1e-3 for v in placement.offset_mm),
+            rotation_deg=placement.rotation_deg,
+            scale=placement.scale,
+        )
+    lc = contour_io.read_contour(
+        data, name=Path(filename).stem, filetype=ext, placement=cp, robot=robot
+    )
+    pl = None
+    if lc.placement is not None:
+        p = lc.placement
+        pl = Placement((p.offset_m[0] * 1e3, p.offset_m[1] * 1e3), p.rotation_deg, p.scale)
+    return lc.contour, pl, ext, lc.notes
+
+
+@dataclass(frozen=True)
+class Request:
+    state: DesignState
+    robot: RobotParams
+    state_gen: int
+
+
+@dataclass(frozen=True)
+class Outcome:
+    res: Any  # PipelineResult
+    baseline: Any | None  # unsplit PipelineResult for the comparison plot
+    state_gen: int
+
+
+class DesignerTab:
+    """Everything one browser tab owns."""
+
+    def __init__(self, client: viser.ClientHandle, robot: RobotParams) -> None:
+        self.client = client
+        self.robot = robot
+        self._lock = threading.RLock()
+        self._state_gen = 0
+        self._syncing = False  # True while Python writes handle values (skip on_update)
+        self._baseline_cache: tuple[Any, Any] | None = None
+        self._shown: Outcome | None = None
+        self._playing = False
+        self._closed = False
+        self._draw_points: list[tuple[float, float]] = []
+        self._knot_handles: list[Any] = []
+        self._drag_last = 0.0
+        data = DEFAULT_CONTOUR.read_bytes()
+        contour, _, _, _ = load_source(data, DEFAULT_CONTOUR.name, None, robot)
+        self.state = DesignState(
+            contour, Source("asset", DEFAULT_CONTOUR.name), None, None, default_params(robot)
+        )
+        self.scene = SceneView(client, robot)
+        self._build_gui()
+        self.worker: Worker[Request, Outcome] = Worker(
+            self._compute,
+            self._apply,
+            on_progress=self._on_progress,
+            on_start=self._on_start,
+            name=f"mm-worker-{client.client_id}",
+        )
+        client.camera.position = (0.9, -0.9, 1.3)
+        client.camera.look_at = (0.9, -0.05, 0.0)
+        client.camera.up_direction = (0.0, 0.0, 1.0)
+        self._contour_changed()
+        self._anim = threading.Thread(target=self._animate, daemon=True, name="mm-anim")
+        self._anim.start()
+
+    # =========================================================================================
+    # GUI construction
+    # =========================================================================================
+    def _build_gui(self) -> None:
+        gui = self.client.gui
+        self.status = gui.add_html(self._status_html(0, "running", True, "computing…"))
+        self.progress = gui.add_progress_bar(0.0, animated=True)
+        with gui.add_folder("Contour"):
+            names = [p.name for p in example_files()]
+            self.example = gui.add_dropdown("Example", names, initial_value=DEFAULT_CONTOUR.name)
+            self.upload = gui.add_upload_button(
+                "Upload contour",
+                icon=viser.Icon.UPLOAD,
+                hint="CSV (base frame), SVG or DXF (placed)",
+            )
+            with gui.add_folder("Placement (SVG/DXF)", expand_by_default=False) as self.pl_folder:
+                self.pl_offset = gui.add_vector2("Offset (mm)", (900.0, 0.0), step=1.0)
+                self.pl_rot = gui.add_number("Rotation (deg)", 0.0, step=1.0)
+                self.pl_scale = gui.add_number("Scale", 1.0, min=1e-3, step=0.01)
+            self.pl_folder.visible = False
+            with gui.add_folder("Draw", expand_by_default=False):
+                self.draw_mode = gui.add_checkbox("Draw mode (click the plane)", False)
+                self.draw_undo = gui.add_button("Undo point")
+                self.draw_open = gui.add_button("Finish open")
+                self.draw_close = gui.add_button("Close contour")
+                self.draw_clear = gui.add_button("Clear")
+        with gui.add_folder("Knots"):
+            self.knot_sel = gui.add_dropdown("Knot", ["1"], initial_value="1")
+            self.knot_s = gui.add_number("Knot s (mm)", 0.0, step=0.1)
+            self.knot_add = gui.add_button("Add knot")
+            self.knot_remove = gui.add_button("Remove knot")
+            self.knot_auto = gui.add_button("Auto-place knots")
+        with gui.add_folder("Parameters", expand_by_default=False):
+            p = self.state.params
+            self.p_speed = gui.add_number(
+                "Process speed (m/s)", p.speed_cap_m_s or 0.53, min=1e-3, step=0.01
+            )
+            self.p_nocap = gui.add_checkbox("No speed cap", p.speed_cap_m_s is None)
+            self.p_planner = gui.add_dropdown("Planner", PLANNERS, initial_value=p.planner)
+            self.p_alpha = gui.add_number("α (reserve)", p.alpha, min=0.05, max=1.0, step=0.01)
+            self.p_tau = gui.add_vector2(
+                "τ limits (N·m)", p.tau_limit_Nm, min=(1e-3, 1e-3), step=1.0
+            )
+            self.p_kp = gui.add_vector2("Kp (N·m/rad)", p.kp, min=(1e-3, 1e-3), step=10.0)
+            self.p_kv = gui.add_vector2("Kv (N·m·s/rad)", p.kv, min=(1e-3, 1e-3), step=1.0)
+            self.p_tmac = gui.add_number("Macro period (ms)", p.macro_period_ms, min=0.01, step=0.1)
+            self.p_tmic = gui.add_number(
+                "Micro period (ms)", p.micro_period_ms, min=0.001, step=0.01
+            )
+            self.p_split = gui.add_checkbox("Split (macro on P_M)", p.split)
+            self.p_end = gui.add_dropdown("End condition", END_CONDITIONS, initial_value=p.end)
+            self.p_micro = gui.add_dropdown("Micro mode", MICRO_MODES, initial_value=p.micro_mode)
+            self.p_volt = gui.add_checkbox("Voltage limit ±10 V", p.voltage_limit)
+            self.p_enc = gui.add_checkbox("Encoder quantization", p.encoder_quantization)
+            self.p_grid = gui.add_number("Grid step (mm)", p.grid_step_mm, min=0.01, step=0.1)
+        with gui.add_folder("Playback"):
+            self.play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
+            self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
+            self.time = gui.add_slider("Time (s)", 0.0, 1.0, 0.001, 0.0)
+            self.rate = gui.add_dropdown("Speed", ("0.1x", "0.25x", "1x"), initial_value="0.25x")
+        with gui.add_folder("Summary"):
+            self.summary = gui.add_markdown("")
+        with gui.add_folder("Export"):
+            self.export_traj = gui.add_button("Export trajectory CSV", icon=viser.Icon.DOWNLOAD)
+            self.export_sim = gui.add_button("Export simulation CSV", icon=viser.Icon.DOWNLOAD)
+            self.save = gui.add_button("Save design", icon=viser.Icon.DEVICE_FLOPPY)
+            self.load = gui.add_upload_button(
+                "Load design", icon=viser.Icon.FOLDER_OPEN, mime_type="application/json"
+            )
+        panel = gui.add_panel()
+        with panel.add_tab("Plots", viser.Icon.CHART_LINE):
+            self.plots = PlotPanel(gui)
+        panel.dock_right()
+        self._wire()
+
+    def _wire(self) -> None:
+        self.example.on_update(self._guard(self._on_example))
+        self.upload.on_upload(self._guard(self._on_upload))
+        for h in (self.pl_offset, self.pl_rot, self.pl_scale):
+            h.on_update(self._guard(self._on_placement))
+        self.draw_mode.on_update(self._guard(self._on_draw_mode))
+        self.draw_undo.on_click(self._guard(lambda _e: self._draw_edit("undo")))
+        self.draw_open.on_click(self._guard(lambda _e: self._draw_edit("open")))
+        self.draw_close.on_click(self._guard(lambda _e: self._draw_edit("close")))
+        self.draw_clear.on_click(self._guard(lambda _e: self._draw_edit("clear")))
+        self.knot_sel.on_update(self._guard(lambda _e: self._sync_knot_input()))
+        self.knot_s.on_update(self._guard(self._on_knot_typed))
+        self.knot_add.on_click(self._guard(self._on_knot_add))
+        self.knot_remove.on_click(self._guard(self._on_knot_remove))
+        self.knot_auto.on_click(self._guard(self._on_knot_auto))
+        for h in (
+            self.p_speed,
+            self.p_nocap,
+            self.p_planner,
+            self.p_alpha,
+            self.p_tau,
+            self.p_kp,
+            self.p_kv,
+            self.p_tmac,
+            self.p_tmic,
+            self.p_split,
+            self.p_end,
+            self.p_micro,
+            self.p_volt,
+            self.p_enc,
+            self.p_grid,
+        ):
+            h.on_update(self._guard(self._on_params))
+        self.play.on_click(lambda _e: setattr(self, "_playing", True))
+        self.pause.on_click(lambda _e: setattr(self, "_playing", False))
+        self.time.on_update(lambda _e: self.scene.pose_at(self.time.value))
+        self.export_traj.on_click(self._guard(lambda _e: self._export("trajectory")))
+        self.export_sim.on_click(self._guard(lambda _e: self._export("simulation")))
+        self.save.on_click(self._guard(self._on_save))
+        self.load.on_upload(self._guard(self._on_load))
+
+    def _guard(self, fn):
+        """Skip callbacks caused by Python writing values; turn exceptions into notifications."""
+
+        def cb(event: Any) -> None:
+            if self._syncing or self._closed:
+                return
+            try:
+                fn(event)
+            except (ContourError, DesignFileError, mk.KnotError, ValueError) as exc:
+                self.notify("Cannot use that", str(exc), error=True)
+
+        return cb
+
+    @contextlib.contextmanager
+    def _sync(self):
+        prev, self._syncing = self._syncing, True
+        try:
+            yield
+        finally:
+            self._syncing = prev
+
+    def notify(self, title: str, body: str, *, error: bool = False) -> None:
+        self.client.add_notification(
+            title, body, color="red" if error else "blue", auto_close_seconds=None if error else 6.0
+        )
+
+    # =========================================================================================
+    # state changes → worker
+    # =========================================================================================
+    def _set_state(self, state: DesignState) -> int:
+        with self._lock:
+            self.state = state
+            self._state_gen += 1
+            gen = self.worker.submit(Request(state, self.robot, self._state_gen))
+        self.status.content = self._status_html(self._shown_gen(), "running", True, "computing…")
+        return gen
+
+    def _shown_gen(self) -> int:
+        return 0 if self.worker.last_result is None else self.worker.last_result.generation
+
+    def _contour_changed(self) -> None:
+        """New contour: draw it, auto-place knots on the next run."""
+        st = self.state
+        self.scene.show_contour(st.contour)
+        with self._sync():
+            self.pl_folder.visible = st.source.placeable
+            if st.placement is not None and st.placement.offset_mm is not None:
+                self.pl_offset.value = st.placement.offset_mm
+                self.pl_rot.value = st.placement.rotation_deg
+                self.pl_scale.value = st.placement.scale
+        self._baseline_cache = None
+        self._set_state(st.replace(knots_s=None))
+        self._rebuild_knot_handles()
+
+    def _on_example(self, _e: Any) -> None:
+        path = CONTOURS_DIR / self.example.value
+        data = path.read_bytes()
+        contour, pl, ext, _ = load_source(data, path.name, None, self.robot)
+        src = Source(ext if ext != "csv" else "asset", path.name, data if ext != "csv" else b"")
+        self.state = self.state.replace(contour=contour, source=src, placement=pl)
+        self._contour_changed()
+
+    def _on_upload(self, _e: Any) -> None:
+        f = self.upload.value
+        if len(f.content) > MAX_UPLOAD_BYTES:
+            raise ContourError(f"{f.name}: file larger than {MAX_UPLOAD_BYTES // 1_000_000} MB")
+        contour, pl, ext, notes = load_source(f.content, f.name, None, self.robot)
+        src = Source(ext, f.name, f.content if ext != "csv" else b"")
+        self.state = self.state.replace(contour=contour, source=src, placement=pl)
+        self._contour_changed()
+        msg = f"{len(contour.points)} points, {contour.length * 1e3:.1f} mm"
+        if notes:
+            msg += " — " + "; ".join(notes)
+        self.notify(f"Loaded {f.name}", msg)
+
+    def _on_placement(self, _e: Any) -> None:
+        st = self.state
+        if not st.source.placeable:
+            return
+        pl = Placement(
+            tuple(self.pl_offset.value), float(self.pl_rot.value), float(self.pl_scale.value)
+        )
+        contour, pl, _, _ = load_source(st.source.data, st.source.filename, pl, self.robot)
+        self.state = st.replace(contour=contour, placement=pl)
+        self._contour_changed()
+
+    def _params_from_gui(self) -> Params:
+        return Params(
+            speed_cap_m_s=None if self.p_nocap.value else float(self.p_speed.value),
+            planner=str(self.p_planner.value),
+            alpha=float(self.p_alpha.value),
+            tau_limit_Nm=tuple(float(v) for v in self.p_tau.value),  # type: ignore[arg-type]
+            kp=tuple(float(v) for v in self.p_kp.value),  # type: ignore[arg-type]
+            kv=tuple(float(v) for v in self.p_kv.value),  # type: ignore[arg-type]
+            macro_period_ms=float(self.p_tmac.value),
+            micro_period_ms=float(self.p_tmic.value),
+            split=bool(self.p_split.value),
+            end=str(self.p_end.value),
+            grid_step_mm=float(self.p_grid.value),
+            micro_mode=str(self.p_micro.value),
+            voltage_limit=bool(self.p_volt.value),
+            encoder_quantization=bool(self.p_enc.value),
+        ).validate()
+
+    def _on_params(self, _e: Any) -> None:
+        params = self._params_from_gui()
+        params.robot(self.robot)  # raises ValueError naming a bad value
+        self._set_state(self.state.replace(params=params))
+        self.scene.set_field(params.robot(self.robot))
+
+    def _params_to_gui(self, p: Params) -> None:
+        with self._sync():
+            self.p_speed.value = p.speed_cap_m_s or self.p_speed.value
+            self.p_nocap.value = p.speed_cap_m_s is None
+            self.p_planner.value = p.planner
+            self.p_alpha.value = p.alpha
+            self.p_tau.value = p.tau_limit_Nm
+            self.p_kp.value = p.kp
+            self.p_kv.value = p.kv
+            self.p_tmac.value = p.macro_period_ms
+            self.p_tmic.value = p.micro_period_ms
+            self.p_split.value = p.split
+            self.p_end.value = p.end
+            self.p_micro.value = p.micro_mode
+            self.p_volt.value = p.voltage_limit
+            self.p_enc.value = p.encoder_quantization
+            self.p_grid.value = p.grid_step_mm
+
+    # --- knots -------------------------------------------------------------------------------
+    def _knots(self) -> list[float] | None:
+        return None if self.state.knots_s is None else list(self.state.knots_s)
+
+    def _selected_knot(self) -> int:
+        try:
+            return int(self.knot_sel.value) - 1
+        except ValueError:
+            return 0
+
+    def _move_knot(self, i: int, s_m: float, *, rebuild: bool = False) -> float:
+        """Move interior knot i to arc length s (kept between its neighbours); submit."""
+        ks = self._knots()
+        if ks is None:
+            return s_m
+        new = mk.move_knot(ks, i, s_m)
+        s = float(new[i])
+        self._set_state(self.state.with_knots(new))
+        self._place_knot_handles(rebuild=rebuild)
+        return s
+
+    def _on_knot_typed(self, _e: Any) -> None:
+        s = self._move_knot(self._selected_knot(), float(self.knot_s.value) * 1e-3)
+        with self._sync():
+            self.knot_s.value = round(s * 1e3, 4)
+
+    def _on_knot_add(self, _e: Any) -> None:
+        ks = self._knots()
+        if ks is None:
+            return
+        i = min(max(self._selected_knot(), 0), len(ks) - 2)  # add after the selected knot
+        self._set_state(self.state.with_knots(mk.insert_knot(ks, 0.5 * (ks[i] + ks[i + 1]))))
+        self._rebuild_knot_handles(select=i + 1)
+
+    def _on_knot_remove(self, _e: Any) -> None:
+        ks = self._knots()
+        i = self._selected_knot()
+        if ks is None:
+            return
+        new = mk.remove_knot(ks, i)
+        self._set_state(self.state.with_knots(new))
+        self._rebuild_knot_handles(select=min(i, len(new) - 2))
+
+    def _on_knot_auto(self, _e: Any) -> None:
+        self._set_state(self.state.replace(knots_s=None))
+        self._rebuild_knot_handles()
+
+    def _sync_knot_input(self) -> None:
+        ks = self._knots()
+        i = self._selected_knot()
+        with self._sync():
+            if ks is not None and 0 <= i < len(ks):
+                self.knot_s.value = round(ks[i] * 1e3, 4)
+                self.knot_s.disabled = not 0 < i < len(ks) - 1
+
+    def _rebuild_knot_handles(self, select: int | None = None) -> None:
+        """Recreate the knot gizmos (knot count changed) and the knot dropdown."""
+        sc = self.client.scene
+        for h in self._knot_handles:
+            h.remove()
+        self._knot_handles = []
+        with contextlib.suppress(Exception):
+            sc.remove_by_name("/knots")
+        ks = self._knots()
+        if ks is None:
+            return
+        with self._sync():
+            self.knot_sel.options = [str(k + 1) for k in range(len(ks))]
+            sel = 1 if select is None and len(ks) > 2 else (select or 0)
+            self.knot_sel.value = str(min(sel, len(ks) - 1) + 1)
+        self._sync_knot_input()
+        pts = self.state.contour.at(np.asarray(ks))
+        with self.client.atomic():
+            for i, (x, y) in enumerate(pts):
+                interior = 0 < i < len(ks) - 1
+                sc.add_icosphere(
+                    f"/knots/dot{i}",
+                    radius=0.007 if interior else 0.009,
+                    color=(20, 160, 60) if interior else (120, 120, 120),
+                    position=(float(x), float(y), 0.0),
+                )
+                if not interior:
+                    continue
+                h = sc.add_transform_controls(
+                    f"/knots/k{i}",
+                    scale=0.09,
+                    active_axes=(True, True, False),
+                    disable_rotations=True,
+                    disable_sliders=False,
+                    depth_test=False,
+                    position=(float(x), float(y), 0.0),
+                )
+                h.on_update(self._make_drag_cb(i))
+                self._knot_handles.append(h)
+
+    def _place_knot_handles(self, rebuild: bool = False) -> None:
+        ks = self._knots()
+        if ks is None or rebuild or len(self._knot_handles) != max(len(ks) - 2, 0):
+            self._rebuild_knot_handles(select=self._selected_knot())
+            return
+        pts = self.state.contour.at(np.asarray(ks))
+        with self.client.atomic():
+            for i, (x, y) in enumerate(pts):
+                p = (float(x), float(y), 0.0)
+                with contextlib.suppress(Exception):
+                    self.client.scene.add_icosphere(
+                        f"/knots/dot{i}",
+                        radius=0.007 if 0 < i < len(ks) - 1 else 0.009,
+                        color=(20, 160, 60) if 0 < i < len(ks) - 1 else (120, 120, 120),
+                        position=p,
+                    )
+                if 0 < i < len(ks) - 1:
+                    self._knot_handles[i - 1].position = p
+
+    def _make_drag_cb(self, i: int):
+        def cb(event: Any) -> None:
+            if self._syncing or self._closed:
+                return
+            h = event.target
+            s, _ = self.state.contour.project(np.asarray(h.position[:2]))
+            now = time.monotonic()
+            if event.phase == "end" or now - self._drag_last > 0.1:  # throttled while dragging
+                self._drag_last = now
+                ks = self._knots()
+                if ks is None or i >= len(ks) - 1:
+                    return
+                new = mk.move_knot(ks, i, float(s[0]))
+                s_new = float(new[i])
+                self._set_state(self.state.with_knots(new))
+                x, y = self.state.contour.at(np.asarray(s_new))
+                self.client.scene.add_icosphere(
+                    f"/knots/dot{i}",
+                    radius=0.007,
+                    color=(20, 160, 60),
+                    position=(float(x), float(y), 0.0),
+                )
+                if event.phase == "end":  # snap the gizmo back onto the contour
+                    h.position = (float(x), float(y), 0.0)
+                with self._sync():
+                    self.knot_sel.value = str(i + 1)
+                    self.knot_s.value = round(s_new * 1e3, 4)
+
+        return cb
+
+    # --- draw mode ---------------------------------------------------------------------------
+    def _on_draw_mode(self, _e: Any) -> None:
+        sc = self.client.scene
+        if self.draw_mode.value:
+            self._draw_points = []
+
+            @sc.on_click()
+            def _(event: Any) -> None:
+                o, d = np.asarray(event.ray_origin), np.asarray(event.ray_direction)
+                if abs(d[2]) < 1e-9:
+                    return
+                t = -o[2] / d[2]
+                if t <= 0:
+                    return
+                p = o + t * d
+                self._draw_points.append((float(p[0]), float(p[1])))
+                self._show_draw()
+
+            self.notify("Draw mode", "Click points on the work plane; then Finish or Close.")
+        else:
+            sc.remove_click_callback("all")
+
+    def _show_draw(self) -> None:
+        sc = self.client.scene
+        pts = np.asarray(self._draw_points)
+        with contextlib.suppress(Exception):
+            sc.remove_by_name("/draw")
+        if len(pts) == 0:
+            return
+        sc.add_point_cloud(
+            "/draw/points",
+            np.column_stack([pts, np.zeros(len(pts))]),
+            colors=(220, 0, 220),
+            point_size=0.012,
+        )
+        if len(pts) > 1:
+            seg = np.stack(
+                [
+                    np.column_stack([pts[:-1], np.zeros(len(pts) - 1)]),
+                    np.column_stack([pts[1:], np.zeros(len(pts) - 1)]),
+                ],
+                axis=1,
+            )
+            sc.add_line_segments("/draw/lines", seg, colors=(220, 0, 220), line_width=2.0)
+
+    def _draw_edit(self, what: str) -> None:
+        if what == "undo":
+            if self._draw_points:
+                self._draw_points.pop()
+            self._show_draw()
+            return
+        if what == "clear":
+            self._draw_points = []
+            self._show_draw()
+            return
+        contour = Contour(
+            np.asarray(self._draw_points, dtype=float).reshape(-1, 2),
+            closed=what == "close",
+            name="drawn",
+        )
+        self.state = self.state.replace(
+            contour=contour, source=Source("drawn", "drawn"), placement=None
+        )
+        self._draw_points = []
+        self._show_draw()
+        with self._sync():
+            self.draw_mode.value = False
+        self.client.scene.remove_click_callback("all")
+        self._contour_changed()
+
+    # --- export / save / load ----------------------------------------------------------------
+    def _export(self, what: str) -> None:
+        r = self.worker.wait(timeout=EXPORT_WAIT_S)
+        shown = self._shown
+        if shown is None or shown.res.traj is None:
+            raise DesignFileError("no planned trajectory to export yet")
+        if r is None or not r.ok or r.value is None or r.value.res.status not in RESULT_STATUSES:
+            self.notify(
+                "Exporting the last good result",
+                "the newest change has no result; the export is the design shown.",
+            )
+        res = shown.res
+        if what == "trajectory":
+            self.client.send_file_download(
+                "trajectory.csv", trajectory_csv(res.traj).encode(), save_immediately=True
+            )
+        else:
+            self.client.send_file_download(
+                "simulation.csv", simulation_csv(res.sim).encode(), save_immediately=True
+            )
+
+    def _on_save(self, _e: Any) -> None:
+        self.worker.wait(timeout=EXPORT_WAIT_S)  # knots auto-placed by a running job land first
+        self.client.send_file_download(
+            "design.json", self.state.to_json().encode(), save_immediately=True
+        )
+
+    def _on_load(self, _e: Any) -> None:
+        f = self.load.value
+        if len(f.content) > MAX_UPLOAD_BYTES:
+            raise DesignFileError("design file larger than 20 MB")
+        st = DesignState.from_json(f.content)
+        self.state = st
+        self._params_to_gui(st.params)
+        self.scene.show_contour(st.contour)
+        with self._sync():
+            self.pl_folder.visible = st.source.placeable
+            if st.placement is not None and st.placement.offset_mm is not None:
+                self.pl_offset.value = st.placement.offset_mm
+                self.pl_rot.value = st.placement.rotation_deg
+                self.pl_scale.value = st.placement.scale
+        self._baseline_cache = None
+        self._set_state(st)
+        self._rebuild_knot_handles()
+        self.notify(f"Loaded {f.name}", f"{st.contour.name}: {len(st.knots_s or ())} knots")
+
+    # =========================================================================================
+    # worker side
+    # =========================================================================================
+    def _compute(self, req: Request, progress) -> Outcome:
+        st = req.state
+        key = (
+            st.contour.points.tobytes(),
+            st.contour.closed,
+            dataclasses.replace(st.params, split=False, end="auto"),
+        )
+        need_base = st.params.split and (
+            self._baseline_cache is None or self._baseline_cache[0] != key
+        )
+        scale = 0.75 if need_base else 1.0
+        res = run(st.to_design(req.robot), progress=lambda f: progress(f * scale))
+        base = None
+        if st.params.split:
+            if need_base:
+                b = run(
+                    st.to_design(req.robot, split=False),
+                    progress=lambda f: progress(scale + f * (1 - scale)),
+                )
+                self._baseline_cache = (key, b)
+            base = self._baseline_cache[1] if self._baseline_cache else None
+        return Outcome(res, base, req.state_gen)
+
+    def _on_start(self, gen: int) -> None:
+        self.progress.value = 0.0
+        self.progress.visible = True
+
+    def _on_progress(self, gen: int, frac: float) -> None:
+        v = float(np.clip(frac * 100.0, 0.0, 100.0))
+        if abs(v - self.progress.value) >= 10.0 or v >= 100.0:
+            self.progress.value = v
+
+    def _apply(self, job: JobResult[Outcome]) -> None:
+        """Show the newest result (runs on the worker thread, never for a stale result)."""
+        if self._closed:
+            return
+        if not job.ok or job.value is None:
+            self._show_failure(job.generation, "error", job.error or "unknown error")
+            return
+        out = job.value
+        res = out.res
+        with self._lock:
+            if (
+                res.knots_s is not None
+                and self.state.knots_s is None
+                and out.state_gen == self._state_gen
+                and res.design.options.split
+            ):
+                self.state = self.state.with_knots(res.knots_s)
+                adopt = True
+            else:
+                adopt = False
+        if adopt:
+            self._rebuild_knot_handles()
+        if res.status not in RESULT_STATUSES or res.sim is None:
+            self._show_failure(job.generation, res.status, res.message)
+            return
+        with self.client.atomic():
+            self.plots.update(res, out.baseline)
+            self.scene.show_result(res)
+            self.summary.content = summary_markdown(res.summary, out.baseline)
+            self.time.max = max(self.scene.duration, 1e-3)
+            with self._sync():
+                self.time.value = 0.0
+            self.progress.visible = False
+            note = "" if res.status == "ok" else res.message
+            self.status.content = self._status_html(
+                job.generation, res.status, False, note, res.summary
+            )
+        self._shown = out
+        if res.status == "field":
+            self.notify("Micro field exceeded", res.message, error=True)
+
+    def _show_failure(self, gen: int, status: str, message: str) -> None:
+        self.progress.visible = False
+        self.status.content = self._status_html(gen, status, False, message)
+        self.notify(
+            f"Result: {status}", message + " (the last good result stays on screen)", error=True
+        )
+
+    @staticmethod
+    def _status_html(
+        gen: int, status: str, busy: bool, note: str = "", summary: dict | None = None
+    ) -> str:
+        err = "" if summary is None else summary.get("max_err_mm")
+        text = {"ok": "✓ result", "running": "…", "field": "⚠ field"}.get(status, "✗ " + status)
+        if summary is not None and err is not None:
+            text += f" — max error {err:.3f} mm, {summary.get('duration_s', 0):.3f} s"
+        return (
+            f'<div id="mm-status" data-gen="{gen}" data-status="{html.escape(status)}" '
+            f'data-busy="{int(busy)}" data-max-err-mm="{err}" '
+            f'style="font-size:0.85em;padding:2px 8px">{html.escape(text)}'
+            f"{'<br><small>' + html.escape(note) + '</small>' if note else ''}</div>"
+        )
+
+    # --- animation ---------------------------------------------------------------------------
+    def _animate(self) -> None:
+        last = time.monotonic()
+        while not self._closed:
+            time.sleep(1 / 30)
+            now = time.monotonic()
+            dt, last = now - last, now
+            if not self._playing or self.scene.duration <= 0:
+                continue
+            rate = float(self.rate.value.rstrip("x"))
+            t = self.time.value + dt * rate
+            if t > self.scene.duration:
+                t = 0.0
+            try:
+                self.time.value = t
+            except Exception:
+                return
+
+    def close(self) -> None:
+        self._closed = True
+        self.worker.close(timeout=0.5)
+
+
+def summary_markdown(s: dict, baseline: Any | None) -> str:
+    def f(v: Any, nd: int = 3) -> str:
+        if v is None:
+            return "—"
+        if isinstance(v, list):
+            return ", ".join(f(x, nd) for x in v)
+        if isinstance(v, float):
+            return f"{v:.{nd}f}"
+        return str(v)
+
+    rows = [
+        ("status", s.get("status")),
+        ("max error (mm)", s.get("max_err_mm")),
+        ("rms error (mm)", s.get("rms_err_mm")),
+        (
+            "unsplit max error (mm)",
+            None
+            if baseline is None or baseline.sim is None
+            else baseline.summary.get("max_err_mm"),
+        ),
+        ("duration (s)", s.get("duration_s")),
+        ("path length (m)", s.get("path_length_m")),
+        ("speed cap (m/s)", s.get("speed_cap_m_s") if s.get("speed_cap_m_s") else "none"),
+        ("constant speed (m/s)", s.get("v_const_m_s")),
+        ("max micro offset (mm)", s.get("max_micro_offset_mm")),
+        ("field limit (mm)", s.get("field_limit_mm")),
+        ("max abs τ (N·m)", s.get("max_abs_tau_Nm")),
+        ("τ limit (N·m)", s.get("tau_limit_Nm")),
+        ("α", s.get("alpha")),
+        ("knots", s.get("n_knots")),
+        ("planner", s.get("planner")),
+        ("split", s.get("split")),
+        ("compute (ms)", (s.get("timings_ms") or {}).get("total")),
+    ]
+    body = "\n".join(f"| {k} | {f(v)} |" for k, v in rows)
+    return "| | |\n|---|---|\n" + body

@@ -1,0 +1,183 @@
+"""The 3D scene of one tab: arm meshes (trimesh), contour P, macro path P_M, spot path, field, corners.
+
+Frames: the work plane is z = 0 of the macro base frame (metres, +Z up). The arm is a kinematic tree
+``/arm/j1`` (rear arm, absolute angle θM1) → ``/arm/j1/j2`` (forearm, relative angle θM2 − θM1), so
+animating it is two ``wxyz`` assignments per frame.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Any
+
+import numpy as np
+import trimesh
+import viser
+import viser.transforms as vtf
+
+from mmlib.contour import Contour
+from mmlib.params import RobotParams
+
+ARM_Z = 0.06  # the arm is drawn above the work plane (m)
+CORNER_LABELS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+
+
+def _box(
+    length: float, width: float, height: float, color: tuple[int, int, int]
+) -> trimesh.Trimesh:
+    m = trimesh.creation.box(extents=(length, width, height))
+    m.apply_translation((length / 2.0, 0.0, 0.0))
+    m.visual.face_colors = (*color, 255)
+    return m
+
+
+def arm_meshes(robot: RobotParams) -> dict[str, trimesh.Trimesh]:
+    """Base, rear arm, forearm and scanner head, each in its own joint frame."""
+    l1, l2 = robot.macro.l1_m, robot.macro.l2_m
+    base = trimesh.creation.cylinder(radius=0.09, height=0.12, sections=32)
+    base.apply_translation((0, 0, -0.06 + ARM_Z))
+    base.visual.face_colors = (90, 90, 100, 255)
+    rear = _box(l1, 0.08, 0.05, (200, 120, 40))
+    rear.apply_translation((0, 0, ARM_Z))
+    fore = _box(l2, 0.06, 0.04, (60, 120, 200))
+    fore.apply_translation((0, 0, ARM_Z + 0.045))
+    head = trimesh.creation.box(extents=(0.07, 0.07, 0.06))
+    head.apply_translation((l2, 0, ARM_Z + 0.03))
+    head.visual.face_colors = (40, 40, 40, 255)
+    return {"base": base, "rear": rear, "fore": fore, "head": head}
+
+
+def _polyline_segments(pts: np.ndarray, z: float = 0.0) -> np.ndarray:
+    p3 = np.column_stack([pts, np.full(len(pts), z)])
+    return np.stack([p3[:-1], p3[1:]], axis=1)
+
+
+def error_colors(err_mm: np.ndarray, scale_mm: float) -> np.ndarray:
+    """Green (0) → yellow → red (≥ scale) per value, as uint8 RGB."""
+    u = np.clip(np.asarray(err_mm) / max(scale_mm, 1e-9), 0.0, 1.0)
+    r = np.clip(2.0 * u, 0, 1)
+    g = np.clip(2.0 * (1.0 - u), 0, 1)
+    return (np.stack([r, g, np.zeros_like(u)], axis=-1) * 230).astype(np.uint8)
+
+
+class SceneView:
+    """Owns the scene nodes of one tab (everything drawn under ``client.scene``)."""
+
+    def __init__(self, client: viser.ClientHandle, robot: RobotParams) -> None:
+        self.client = client
+        self.scene = client.scene
+        self.robot = robot
+        self._build_arm(robot)
+        self._theta_t: np.ndarray | None = None
+        self._theta: np.ndarray | None = None
+        self._spot: np.ndarray | None = None
+
+    # --- static parts -----------------------------------------------------------------------
+    def _build_arm(self, robot: RobotParams) -> None:
+        sc = self.scene
+        lo, hi = robot.macro.reach_m
+        ring = np.linspace(0, 2 * np.pi, 181)
+        for name, r in (("inner", lo), ("outer", hi)):
+            pts = np.column_stack([r * np.cos(ring), r * np.sin(ring)])
+            sc.add_line_segments(
+                f"/reach/{name}", _polyline_segments(pts), colors=(170, 170, 170), line_width=1.0
+            )
+        sc.add_grid(
+            "/grid",
+            width=4.0,
+            height=4.0,
+            cell_size=0.1,
+            section_size=0.5,
+            position=(0.0, 0.0, -0.001),
+        )
+        m = arm_meshes(robot)
+        sc.add_mesh_trimesh("/arm/base", m["base"])
+        self.j1 = sc.add_frame("/arm/j1", show_axes=False)
+        sc.add_mesh_trimesh("/arm/j1/rear", m["rear"])
+        self.j2 = sc.add_frame("/arm/j1/j2", position=(robot.macro.l1_m, 0.0, 0.0), show_axes=False)
+        sc.add_mesh_trimesh("/arm/j1/j2/fore", m["fore"])
+        sc.add_mesh_trimesh("/arm/j1/j2/head", m["head"])
+        fx, fy = robot.micro.field_half_m
+        l2 = robot.macro.l2_m
+        sq = np.array([[fx, fy], [-fx, fy], [-fx, -fy], [fx, -fy], [fx, fy]]) + np.array([l2, 0.0])
+        self.field = sc.add_line_segments(
+            "/arm/j1/j2/field",
+            _polyline_segments(sq, z=0.001),
+            colors=(220, 40, 200),
+            line_width=2.0,
+        )
+        self.spot = sc.add_icosphere("/spot", radius=0.004, color=(255, 0, 0))
+
+    def set_field(self, robot: RobotParams) -> None:
+        fx, fy = robot.micro.field_half_m
+        off = np.array([robot.macro.l2_m, 0.0])
+        sq = np.array([[fx, fy], [-fx, fy], [-fx, -fy], [fx, -fy], [fx, fy]]) + off
+        self.field.points = _polyline_segments(sq, z=0.001)
+
+    # --- per design ---------------------------------------------------------------------------
+    def show_contour(self, contour: Contour) -> None:
+        """The contour P and its corners (drawn at once, before any result)."""
+        sc = self.scene
+        with self.client.atomic():
+            sc.add_line_segments(
+                "/design/P",
+                _polyline_segments(contour.path_points),
+                colors=(30, 30, 30),
+                line_width=2.5,
+            )
+            for i in range(len(CORNER_LABELS)):
+                with contextlib.suppress(Exception):
+                    sc.remove_by_name(f"/design/corner{i}")
+            for i, k in enumerate(contour.corners()[: len(CORNER_LABELS)]):
+                x, y = contour.points[k]
+                sc.add_icosphere(
+                    f"/design/corner{i}", radius=0.006, color=(250, 160, 0), position=(x, y, 0.0)
+                )
+                sc.add_label(
+                    f"/design/corner{i}/label", CORNER_LABELS[i], position=(0.0, 0.0, 0.03)
+                )
+
+    def show_result(self, res: Any) -> None:
+        """P_M, the simulated spot path coloured by its error, and the arm's motion."""
+        sc = self.scene
+        if res.spline is not None:
+            S = np.linspace(0.0, res.spline.length, 600)
+            sc.add_line_segments(
+                "/design/PM",
+                _polyline_segments(res.spline.evaluate(S), z=0.0005),
+                colors=(30, 110, 230),
+                line_width=2.0,
+            )
+        sim = res.sim
+        if sim is None:
+            return
+        n = len(sim.t)
+        step = max(1, n // 3000)
+        pts = sim.spot[::step]
+        err = sim.err[::step] * 1e3
+        seg = _polyline_segments(pts, z=0.001)
+        c = error_colors(0.5 * (err[:-1] + err[1:]), max(float(np.max(sim.err)) * 1e3, 0.1))
+        sc.add_line_segments(
+            "/design/spot_path", seg, colors=np.stack([c, c], axis=1), line_width=3.0
+        )
+        self._theta_t = sim.t
+        self._theta = sim.theta
+        self._spot = sim.spot
+        self.pose_at(0.0)
+
+    def pose_at(self, t: float) -> None:
+        """Put the arm and the spot where the simulation has them at time t (s)."""
+        if self._theta_t is None:
+            return
+        tt = self._theta_t
+        k = int(np.clip(np.searchsorted(tt, t), 0, len(tt) - 1))
+        th1, th2 = self._theta[k]
+        with self.client.atomic():
+            self.j1.wxyz = vtf.SO3.from_z_radians(float(th1)).wxyz
+            self.j2.wxyz = vtf.SO3.from_z_radians(float(th2 - th1)).wxyz
+            x, y = self._spot[k]
+            self.spot.position = (float(x), float(y), 0.002)
+
+    @property
+    def duration(self) -> float:
+        return 0.0 if self._theta_t is None else float(self._theta_t[-1])
