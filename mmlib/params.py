@@ -34,10 +34,10 @@ class MacroParams:
     D11_kgm2: float = 2.462
     D12_kgm2: float = 0.147
     D22_kgm2: float = 0.362
-    tau_limit_Nm: tuple[float, float] = (120.0, 40.0)
+    tau_limit_Nm: tuple[float, float] = (200.0, 60.0)
     alpha: float = 0.8
-    kp: tuple[float, float] = (4000.0, 1200.0)
-    kv: tuple[float, float] = (160.0, 48.0)
+    kp: tuple[float, float] = (8863.2, 1303.2)
+    kv: tuple[float, float] = (295.44, 43.44)
     period_s: float = 0.001
     encoder_bits: int = 20
     elbow: int = 1

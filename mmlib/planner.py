@@ -19,7 +19,7 @@ from enum import StrEnum
 import numpy as np
 
 from .dynamics import coriolis, mass_matrix
-from .kinematics import hessian, ik, jacobian, manipulability, reach_violation
+from .kinematics import ik, manipulability, reach_violation
 from .params import MacroParams
 from .split import Spline
 
@@ -117,12 +117,29 @@ def grid_for(length_m: float, step_m: float) -> np.ndarray:
 def path_derivatives(
     theta: np.ndarray, Ps: np.ndarray, Pss: np.ndarray, mp: MacroParams
 ) -> tuple[np.ndarray, np.ndarray]:
-    """f_sp = dθ/dS and f_sh = d²θ/dS² from the path's derivatives (eqs 9–10)."""
-    J = jacobian(theta, mp)
-    H = hessian(theta, mp)
-    f_sp = np.linalg.solve(J, Ps[..., None])[..., 0]  # eq 10
-    quad = np.einsum("...i,...kij,...j->...k", f_sp, H, f_sp)  # f_spᵀ H f_sp per output k
-    f_sh = np.linalg.solve(J, (Pss - quad)[..., None])[..., 0]
+    """f_sp = dθ/dS and f_sh = d²θ/dS² from the path's derivatives (eqs 9–10).
+
+    Written out for the 2-link arm (J⁻¹ and the diagonal Hessian in closed form): this runs at
+    every micro period, where batched ``np.linalg.solve`` would dominate the pipeline's time.
+    """
+    l1, l2 = mp.l1_m, mp.l2_m
+    s1, c1 = np.sin(theta[..., 0]), np.cos(theta[..., 0])
+    s2, c2 = np.sin(theta[..., 1]), np.cos(theta[..., 1])
+    det = l1 * l2 * (s2 * c1 - s1 * c2)  # det J = l1 l2 sin(θ2 − θ1)
+
+    def jinv(v: np.ndarray) -> np.ndarray:  # J⁻¹ v
+        return (
+            np.stack(
+                [l2 * (c2 * v[..., 0] + s2 * v[..., 1]), -l1 * (c1 * v[..., 0] + s1 * v[..., 1])],
+                axis=-1,
+            )
+            / det[..., None]
+        )
+
+    f_sp = jinv(Ps)  # eq 10
+    q1, q2 = f_sp[..., 0] ** 2, f_sp[..., 1] ** 2
+    quad = np.stack([-l1 * c1 * q1 - l2 * c2 * q2, -l1 * s1 * q1 - l2 * s2 * q2], axis=-1)
+    f_sh = jinv(Pss - quad)  # f_spᵀ H f_sp with H diagonal for absolute angles
     return f_sp, f_sh
 
 
@@ -214,9 +231,10 @@ def _forward(pd: PathDynamics, x0: float, x_top: np.ndarray) -> tuple[np.ndarray
     for j in range(1, n + 1):
         h2 = 2.0 * dS[j - 1]
         lo, hi = _u_interval(a[j], b[j], c[j], tau, x, h2)
-        if lo > hi:
+        u = min(hi, (top[j] - x) / h2)  # the largest S̈ that stays under the level
+        if lo > u + 1e-12 * (1.0 + abs(u)):
             return xs, j
-        x = min(max(x + h2 * hi, 0.0), top[j])
+        x = max(x + h2 * max(u, lo), 0.0)
         xs[j] = x
     return xs, -1
 
@@ -233,9 +251,10 @@ def _backward(pd: PathDynamics, xn: float, x_top: np.ndarray) -> tuple[np.ndarra
     for j in range(n - 1, -1, -1):
         h2 = 2.0 * dS[j]
         lo, hi = _u_interval(a[j], b[j], c[j], tau, x, -h2)
-        if lo > hi:
+        u = max(lo, (x - top[j]) / h2)  # the smallest S̈ whose start stays under the level
+        if u > hi + 1e-12 * (1.0 + abs(u)):
             return xs, j
-        x = min(max(x - h2 * lo, 0.0), top[j])
+        x = max(x - h2 * min(u, hi), 0.0)
         xs[j] = x
     return xs, -1
 

@@ -33,7 +33,7 @@ class SimOptions:
     micro_mode: MicroMode = MicroMode.FEEDFORWARD
     voltage_limit: bool = True  # clip galvo commands at ±voltage_limit_V
     encoder_quantization: bool = True  # macro encoders at 2**encoder_bits counts per turn
-    substeps: int = 4  # RK4 steps per macro period
+    substeps: int = 2  # RK4 steps per macro period (error < 1e-12 m against 32, see tests)
 
 
 @dataclass(frozen=True)
@@ -61,8 +61,8 @@ class SimResult:
 
 
 # --- macro -------------------------------------------------------------------------------------
-def _rk4_macro(mp: MacroParams, th, w, tau, h: float, n: int, out_th, out_w, row: int) -> tuple:
-    """n RK4 steps of M θ̈ + c = τ with constant τ; writes states at step ends from ``row``."""
+def _rk4_macro(mp: MacroParams, th, w, tau, h: float, n: int, out: list) -> tuple:
+    """n RK4 steps of M θ̈ + c = τ with constant τ; appends (θ1, θ2, ω1, ω2) at each step end."""
     D11, D12, D22 = mp.D11_kgm2, mp.D12_kgm2, mp.D22_kgm2
     t1, t2 = tau
     det0 = D11 * D22
@@ -79,7 +79,7 @@ def _rk4_macro(mp: MacroParams, th, w, tau, h: float, n: int, out_th, out_w, row
     x1, x2 = th
     v1, v2 = w
     hh = 0.5 * h
-    for i in range(n):
+    for _ in range(n):
         k1a, k1b = acc(x1, x2, v1, v2)
         k2a, k2b = acc(x1 + hh * v1, x2 + hh * v2, v1 + hh * k1a, v2 + hh * k1b)
         p1, p2 = v1 + hh * k1a, v2 + hh * k1b
@@ -91,8 +91,7 @@ def _rk4_macro(mp: MacroParams, th, w, tau, h: float, n: int, out_th, out_w, row
         x2 += h / 6.0 * (v2 + 2 * p2 + 2 * q2 + r2)
         v1 += h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a)
         v2 += h / 6.0 * (k1b + 2 * k2b + 2 * k3b + k4b)
-        out_th[row + i] = (x1, x2)
-        out_w[row + i] = (v1, v2)
+        out.append((x1, x2, v1, v2))
     return (x1, x2), (v1, v2)
 
 
@@ -108,7 +107,7 @@ class MacroRun:
 
 
 def simulate_macro(
-    traj: Trajectory, robot: RobotParams, *, quantize: bool = True, substeps: int = 4
+    traj: Trajectory, robot: RobotParams, *, quantize: bool = True, substeps: int = 2
 ) -> MacroRun:
     """PD + feedforward (eq 24) at the macro period on the rigid plant; the arm starts on the plan."""
     mp = robot.macro
@@ -123,13 +122,11 @@ def simulate_macro(
     lim1, lim2 = mp.tau_limit_Nm
     lsb = 2.0 * math.pi / 2**mp.encoder_bits if quantize else 0.0
     n = max(1, int(substeps))
-    sub_th = np.empty((K * n + 1, 2))
-    sub_w = np.empty((K * n + 1, 2))
     th, w = tuple(th_d[0]), tuple(w_d[0])
-    sub_th[0], sub_w[0] = th, w
-    meas = np.empty((K + 1, 2))
-    vel = np.empty((K + 1, 2))
-    taus = np.empty((K, 2))
+    states = [(*th, *w)]
+    meas: list[tuple[float, float]] = []
+    vel: list[tuple[float, float]] = []
+    taus: list[tuple[float, float]] = []
     prev = None
     sat = 0
     for k in range(K + 1):
@@ -139,7 +136,8 @@ def simulate_macro(
             v = w_d[0] if prev is None else ((m[0] - prev[0]) / T, (m[1] - prev[1]) / T)
         else:
             m, v = th, w
-        meas[k], vel[k] = m, v
+        meas.append(m)
+        vel.append(v)
         prev = m
         if k == K:
             break
@@ -149,10 +147,19 @@ def simulate_macro(
         t2 = kp2 * e2 + kv2 * de2 + ff[k][1]
         c1, c2 = min(max(t1, -lim1), lim1), min(max(t2, -lim2), lim2)
         sat += (c1 != t1) or (c2 != t2)
-        taus[k] = (c1, c2)
-        th, w = _rk4_macro(mp, th, w, (c1, c2), T / n, n, sub_th, sub_w, 1 + k * n)
+        taus.append((c1, c2))
+        th, w = _rk4_macro(mp, th, w, (c1, c2), T / n, n, states)
+    sub = np.array(states)
     sub_t = np.arange(K * n + 1) * (T / n)
-    return MacroRun(meas, vel, taus, sub_t, sub_th, sub_w, sat / max(K, 1))
+    return MacroRun(
+        np.array(meas),
+        np.array(vel),
+        np.array(taus),
+        sub_t,
+        sub[:, :2],
+        sub[:, 2:],
+        sat / max(K, 1),
+    )
 
 
 def hermite(t: np.ndarray, tk: np.ndarray, y: np.ndarray, dy: np.ndarray) -> np.ndarray:

@@ -1,0 +1,30 @@
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+from mmlib.contour import Contour  # noqa: E402
+from mmlib.params import RobotParams, load_robot  # noqa: E402
+
+REF_CONTOUR = ROOT / "assets" / "contours" / "paper_fig2.csv"
+
+
+@pytest.fixture(scope="session")
+def robot() -> RobotParams:
+    return load_robot()
+
+
+@pytest.fixture(scope="session")
+def ref_points() -> np.ndarray:
+    return np.array([[750, -200], [1000, -200], [1000, 50], [780, -20]]) / 1000.0
+
+
+@pytest.fixture(scope="session")
+def ref_contour(ref_points) -> Contour:
+    return Contour(ref_points, name="paper_fig2")
