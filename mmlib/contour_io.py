@@ -1,0 +1,747 @@
+"""Loading contours from CSV, SVG and DXF files (SPEC §3 "Contour files").
+
+- **CSV** is in the robot's base frame and used as given: a header ``x_mm,y_mm`` or ``x_m,y_m``,
+  one point a line; blank lines and ``#`` comments are skipped; a UTF-8 BOM, CRLF line ends,
+  spaces, quotes and ``;`` or tab separators are tolerated. A contour whose last row equals its
+  first is closed.
+- **SVG** and **DXF** go through trimesh's path loading. Curves (arcs, circles, béziers, B-splines)
+  are discretised so that the chord error is at most ``chord_tol_m`` (default 0.05 mm) at the placed
+  scale. SVG user units are millimetres unless the root ``<svg>`` declares a physical width together
+  with a ``viewBox`` (Inkscape's ``width="210mm" viewBox="0 0 210 297"``); SVG's y axis points down,
+  so y is flipped to keep the drawing as it looks on screen. DXF units come from ``$INSUNITS``
+  (unitless or missing: millimetres).
+- A drawing is a set of entities joined at shared end points (within 10 µm) into chains.
+  :func:`load_contour` takes the **longest** chain and says so in :attr:`LoadedContour.notes`;
+  :func:`load_contours` returns every chain. A closed chain starts at the middle of its longest
+  segment, so that s = 0 is never a corner.
+- Drawings are placed by a :class:`Placement` (default :func:`default_placement`: the drawing's
+  bounding-box centre at the radius of best manipulability of the arm, on the +x axis, size kept).
+
+Every bad input raises :class:`~mmlib.contour.ContourError` with one line naming the problem.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .contour import Contour, ContourError
+
+SUPPORTED_TYPES = ("csv", "svg", "dxf")
+ACCEPTED_HEADERS = ("x_mm,y_mm", "x_m,y_m")
+DEFAULT_CHORD_TOL_M = 5e-5  # 0.05 mm chord error when discretising curves
+JOIN_TOL_M = 1e-5  # entity end points closer than this are joined (10 µm)
+MAX_ABS_COORD_M = 1e3  # anything farther from the base is a units mistake
+_HEADER_UNITS = {("x_mm", "y_mm"): 1e-3, ("x_m", "y_m"): 1.0}
+# $INSUNITS codes (AutoCAD DXF reference) → metres; 0 (unitless) is read as millimetres
+_DXF_UNITS_M = {
+    0: 1e-3,
+    1: 0.0254,
+    2: 0.3048,
+    4: 1e-3,
+    5: 1e-2,
+    6: 1.0,
+    8: 2.54e-8,
+    9: 2.54e-5,
+    10: 0.9144,
+    13: 1e-6,
+    14: 0.1,
+}
+_SVG_UNITS_M = {
+    "mm": 1e-3,
+    "cm": 1e-2,
+    "q": 2.5e-4,
+    "in": 0.0254,
+    "pt": 0.0254 / 72,
+    "pc": 0.0254 / 6,
+}
+
+
+# --- placement -------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Placement:
+    """Where a drawing goes in the base frame: its bounding-box centre is moved to ``offset_m``
+    after scaling by ``scale`` and rotating by ``rotation_deg`` (counter-clockwise) about it."""
+
+    offset_m: tuple[float, float] = (0.0, 0.0)
+    rotation_deg: float = 0.0
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        off = tuple(float(v) for v in self.offset_m)
+        if len(off) != 2 or not all(math.isfinite(v) for v in off):
+            raise ContourError("placement offset must be two finite numbers (x, y) in metres")
+        if not math.isfinite(self.rotation_deg):
+            raise ContourError("placement rotation must be a finite number of degrees")
+        if not (math.isfinite(self.scale) and self.scale > 0):
+            raise ContourError("placement scale must be a positive finite number")
+        object.__setattr__(self, "offset_m", off)
+
+    def apply(self, points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+        """Map drawing points (m) whose bounding-box centre is ``centre`` into the base frame."""
+        a = math.radians(self.rotation_deg)
+        R = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+        q = (np.asarray(points, dtype=float) - centre) * self.scale
+        return q @ R.T + np.asarray(self.offset_m)
+
+
+def default_placement(contour_bounds: tuple[np.ndarray, np.ndarray], robot=None) -> Placement:
+    """Centre a drawing (bounds ``(lo, hi)`` in metres) on the +x axis inside the reach annulus.
+
+    The centre goes to the radius sqrt(l1² + l2²), where the elbow is at 90° and the arm is best
+    conditioned, moved inwards or outwards as far as needed for the whole bounding box to fit in the
+    annulus with a 5 % margin; a drawing too large to fit is centred at the annulus's mid radius.
+    Rotation 0, scale 1 (the drawing keeps its size).
+    """
+    if robot is None:
+        from .params import RobotParams
+
+        robot = RobotParams()
+    macro = getattr(robot, "macro", robot)
+    r_in, r_out = macro.reach_m
+    lo, hi = (np.asarray(b, dtype=float) for b in contour_bounds)
+    half_w, half_h = (hi - lo) / 2.0
+    margin = 0.05 * (r_out - r_in)
+    best = math.hypot(macro.l1_m, macro.l2_m)
+    # x range of centres for which every corner of the box lies in [r_in, r_out] (on +x axis)
+    x_min = r_in + margin + half_w
+    x_max_sq = (r_out - margin) ** 2 - half_h**2
+    x_max = math.sqrt(x_max_sq) - half_w if x_max_sq > 0 else -math.inf
+    x = min(max(best, x_min), x_max) if x_min <= x_max else 0.5 * (r_in + r_out)
+    return Placement(offset_m=(x, 0.0))
+
+
+# --- result ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LoadedContour:
+    """A loaded contour with what the loader decided on the way (for the designer to show)."""
+
+    contour: Contour
+    filetype: str
+    unit_m: float  # size of one file unit in metres
+    placement: Placement | None  # None: CSV used as given
+    notes: tuple[str, ...] = ()
+    n_paths: int = 1  # chains found in the drawing
+
+
+# --- reading bytes -----------------------------------------------------------------------------
+def _read_source(source, name, filetype, max_bytes) -> tuple[bytes, str, str]:
+    if isinstance(source, str | Path):
+        p = Path(source)
+        if not p.exists():
+            raise ContourError(f"contour file not found: {p}")
+        if not p.is_file():
+            raise ContourError(f"{p} is not a file")
+        size = p.stat().st_size
+        if size > max_bytes:
+            raise ContourError(
+                f"contour file is {size:,} bytes, over the limit of {max_bytes:,} bytes: "
+                "simplify or split it"
+            )
+        data = p.read_bytes()
+        name = name or p.stem
+        ext = p.suffix
+    elif isinstance(source, bytes | bytearray | memoryview):
+        data = bytes(source)
+        ext = Path(name).suffix if name else ""
+        name = Path(name).stem if name else "contour"
+    else:
+        raise ContourError(
+            f"cannot read a contour from a {type(source).__name__}: give a path or bytes"
+        )
+    if len(data) > max_bytes:
+        raise ContourError(
+            f"contour data is {len(data):,} bytes, over the limit of {max_bytes:,} bytes: "
+            "simplify or split it"
+        )
+    ftype = (filetype or ext).lower().lstrip(".")
+    if not ftype:
+        ftype = _sniff(data)
+    if ftype not in SUPPORTED_TYPES:
+        raise ContourError(
+            f"unknown contour file type '{ftype}': supported are .csv, .svg and .dxf"
+        )
+    return data, name, ftype
+
+
+def _sniff(data: bytes) -> str:
+    head = data[:4096].lstrip(b"\xef\xbb\xbf \t\r\n").lower()
+    if head.startswith(b"<") and b"<svg" in data[:65536].lower():
+        return "svg"
+    if head.startswith(b"autocad binary dxf") or re.search(
+        rb"(^|\n)\s*0\s*\r?\n\s*section\s*\r?\n", head
+    ):
+        return "dxf"
+    return "csv"
+
+
+def _check_text(data: bytes, what: str) -> None:
+    if not data.strip(b"\xef\xbb\xbf \t\r\n\x0b\x0c"):
+        raise ContourError(f"{what} file is empty: it holds no points")
+    if b"\x00" in data:
+        raise ContourError(f"{what} file is binary data, not text: export it as text {what}")
+
+
+def _decode_utf8(data: bytes, what: str) -> str:
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ContourError(
+            f"{what} file is not UTF-8 text (byte {e.start}): save it as UTF-8 text"
+        ) from None
+
+
+# --- CSV ---------------------------------------------------------------------------------------
+def _split_cells(line: str, delim: str) -> list[str]:
+    cells = [c.strip().strip("\"'").strip() for c in line.split(delim)]
+    while len(cells) > 2 and cells[-1] == "":
+        cells.pop()  # a trailing separator
+    return cells
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def _parse_csv(text: str, max_points: int) -> tuple[np.ndarray, float]:
+    """Points (m) and the unit of the file's header, from CSV text."""
+    header = None
+    delim = ","
+    unit = 1.0
+    rows: list[tuple[float, float]] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        if header is None:
+            delim = next((d for d in (",", ";", "\t") if d in line), ",")
+            cells = [c.lower() for c in _split_cells(line, delim)]
+            if all(_is_number(c) for c in cells if c):
+                raise ContourError(
+                    f"CSV line {lineno} is data but a header must come first: add a header line "
+                    f"{' or '.join(repr(h) for h in ACCEPTED_HEADERS)}"
+                )
+            key = tuple(cells)
+            if key not in _HEADER_UNITS:
+                raise ContourError(
+                    f"CSV header {line!r} is not accepted: use "
+                    f"{' or '.join(repr(h) for h in ACCEPTED_HEADERS)} (units in the names)"
+                )
+            header, unit = key, _HEADER_UNITS[key]
+            continue
+        cells = _split_cells(line, delim)
+        if len(cells) != 2:
+            raise ContourError(f"CSV line {lineno}: expected 2 values (x, y), found {len(cells)}")
+        xy = []
+        for axis, c in zip("xy", cells, strict=True):
+            try:
+                v = float(c)
+            except ValueError:
+                raise ContourError(
+                    f"CSV line {lineno}: {axis} value {c[:40]!r} is not a number"
+                ) from None
+            if not math.isfinite(v):
+                raise ContourError(
+                    f"CSV line {lineno}: {axis} is {c}; every coordinate must be a finite number"
+                )
+            if abs(v * unit) > MAX_ABS_COORD_M:
+                raise ContourError(
+                    f"CSV line {lineno}: {axis} = {c} {header[0][2:]} is over "
+                    f"{MAX_ABS_COORD_M:g} m from the base; check the units in the header"
+                )
+            xy.append(v)
+        rows.append((xy[0], xy[1]))
+        if len(rows) > max_points:
+            raise ContourError(
+                f"CSV has more than {max_points:,} points (the limit): simplify the contour"
+            )
+    if header is None:
+        raise ContourError(
+            "CSV file holds only comments or blank lines: add a header "
+            f"{' or '.join(repr(h) for h in ACCEPTED_HEADERS)} and points"
+        )
+    if not rows:
+        raise ContourError("CSV file has a header but no points")
+    return np.asarray(rows, dtype=float) * unit, unit
+
+
+def _make_contour(points: np.ndarray, closed: bool, name: str) -> Contour:
+    try:
+        return Contour(points, closed=closed, name=name)
+    except ContourError as e:
+        if "fewer than two" in str(e) or "three distinct" in str(e):
+            raise ContourError(
+                f"contour has fewer than {3 if closed else 2} distinct points: "
+                "it needs at least two different points (three if closed)"
+            ) from None
+        raise
+
+
+def _csv_contour(points: np.ndarray, name: str) -> Contour:
+    closed = len(points) >= 4 and bool(np.all(np.abs(points[-1] - points[0]) <= 1e-12))
+    return _make_contour(points, closed, name)
+
+
+# --- SVG / DXF through trimesh -----------------------------------------------------------------
+def _svg_unit_m(data: bytes) -> float:
+    """One SVG user unit in metres (and a malformed-XML check before trimesh sees the file)."""
+    from lxml import etree
+    from trimesh.exchange.common import XML_PARSER_OPTIONS
+
+    if re.search(rb"<!ENTITY", data[:65536], flags=re.IGNORECASE):
+        raise ContourError("SVG declares XML entities, which are not accepted: remove the DTD")
+    try:
+        root = etree.fromstring(data, parser=etree.XMLParser(**XML_PARSER_OPTIONS))
+    except etree.XMLSyntaxError as e:
+        raise ContourError(f"malformed SVG (not valid XML): {str(e).splitlines()[0]}") from None
+    tag = etree.QName(root).localname if isinstance(root.tag, str) else str(root.tag)
+    if tag != "svg":
+        raise ContourError(f"malformed SVG: the root element is <{tag}>, not <svg>")
+    width, vb = root.get("width"), root.get("viewBox")
+    if width and vb:
+        m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*([a-zA-Z]*)\s*", width)
+        parts = vb.replace(",", " ").split()
+        if m and m.group(2).lower() in _SVG_UNITS_M and len(parts) == 4:
+            try:
+                w_phys = float(m.group(1)) * _SVG_UNITS_M[m.group(2).lower()]
+                w_user = float(parts[2])
+            except ValueError:
+                return 1e-3
+            if w_phys > 0 and w_user > 0 and math.isfinite(w_phys / w_user):
+                return w_phys / w_user
+    return 1e-3
+
+
+def _dxf_unit_m(text: str, notes: list[str]) -> float:
+    lines = text.splitlines()
+    for i, ln in enumerate(lines[:-2]):
+        if ln.strip() == "$INSUNITS" and lines[i + 1].strip() == "70":
+            try:
+                code = int(lines[i + 2].strip())
+            except ValueError:
+                break
+            if code in _DXF_UNITS_M:
+                return _DXF_UNITS_M[code]
+            notes.append(f"DXF $INSUNITS = {code} is not a length unit handled here; read as mm")
+            return 1e-3
+    return 1e-3
+
+
+def _load_trimesh_path(data: bytes, ftype: str):
+    import trimesh
+
+    try:
+        return trimesh.load_path(io.BytesIO(data), file_type=ftype)
+    except Exception as e:  # trimesh raises many kinds on bad drawings
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ContourError(f"malformed {ftype.upper()}: {msg[:200]}") from None
+
+
+def _arc_polyline(ent, vertices: np.ndarray, tol: float, budget: int) -> np.ndarray:
+    from trimesh.path.arc import arc_center
+
+    pts = vertices[ent.points]
+    try:
+        info = arc_center(pts)
+    except Exception:
+        return pts
+    R = float(info.radius)
+    c = np.asarray(info.center, dtype=float)[:2]
+    if not (math.isfinite(R) and R > 0 and np.all(np.isfinite(c))):
+        return pts
+    a0, am, a1 = (math.atan2(*(q - c)[::-1]) for q in (pts[0], pts[len(pts) // 2], pts[-1]))
+    dm, d1 = (am - a0) % (2 * math.pi), (a1 - a0) % (2 * math.pi)
+    if ent.closed:
+        ccw, span = dm < math.pi, 2 * math.pi
+    else:
+        ccw = dm < d1  # the middle point lies on the counter-clockwise sweep from start to end
+        span = d1 if ccw else 2 * math.pi - d1
+    step = 2.0 * math.acos(max(-1.0, 1.0 - tol / R)) if tol < 2 * R else math.pi / 2
+    step = min(step, math.pi / 8)
+    count = math.ceil(span / step) + 1
+    if count > budget:
+        raise ContourError(
+            f"an arc of radius {R:g} needs {count:,} points at the chord tolerance, over the "
+            "point limit: simplify the drawing or raise max_points"
+        )
+    t = np.linspace(0.0, span, count)[:, None]
+    v1 = (pts[0] - c) / R
+    v2 = np.array([-v1[1], v1[0]]) * (1.0 if ccw else -1.0)
+    out = c + R * (np.cos(t) * v1 + np.sin(t) * v2)
+    out[0] = pts[0]
+    out[-1] = pts[0] if ent.closed else pts[-1]
+    return out
+
+
+def _curve_polyline(ent, vertices: np.ndarray, tol: float, budget: int) -> np.ndarray:
+    """Bézier or B-spline sampled with doubling counts until the chord error is within tol."""
+    n = max(16, 8 * len(ent.points))
+    coarse = np.asarray(ent.discrete(vertices, count=n), dtype=float)
+    while True:
+        m = 2 * n - 1  # parameter grid of n points nests inside that of 2n − 1
+        fine = np.asarray(ent.discrete(vertices, count=m), dtype=float)
+        a, b, mid = fine[:-1:2], fine[2::2], fine[1::2]
+        ab = b - a
+        L2 = np.einsum("ij,ij->i", ab, ab)
+        t = np.clip(np.einsum("ij,ij->i", mid - a, ab) / np.where(L2 > 0, L2, 1.0), 0, 1)
+        dev = np.linalg.norm(mid - (a + t[:, None] * ab), axis=1)
+        if not np.all(np.isfinite(fine)):
+            raise ContourError("malformed curve in the drawing: it evaluates to NaN or inf")
+        if dev.max(initial=0.0) <= tol:
+            return coarse
+        if m > budget:
+            raise ContourError(
+                "a curve in the drawing needs more points than the point limit at the chord "
+                "tolerance: simplify the drawing or raise max_points"
+            )
+        n, coarse = m, fine
+
+
+def _entity_polylines(path, tol: float, max_points: int, notes: list[str]) -> list[np.ndarray]:
+    from trimesh.path import entities as ents
+
+    vertices = np.asarray(path.vertices, dtype=float)
+    if vertices.ndim != 2 or len(vertices) == 0 or len(path.entities) == 0:
+        return []
+    vertices = vertices[:, :2]
+    out: list[np.ndarray] = []
+    skipped: set[str] = set()
+    total = 0
+    for ent in path.entities:
+        budget = max_points - total
+        if isinstance(ent, ents.Text):
+            skipped.add("text")
+            continue
+        if isinstance(ent, ents.Arc):
+            poly = _arc_polyline(ent, vertices, tol, budget)
+        elif isinstance(ent, ents.Line):
+            poly = vertices[ent.points]
+        elif isinstance(ent, ents.Curve):
+            poly = _curve_polyline(ent, vertices, tol, budget)
+        else:
+            skipped.add(type(ent).__name__)
+            continue
+        if not np.all(np.isfinite(poly)):
+            raise ContourError("malformed drawing: an entity has a NaN or inf coordinate")
+        total += len(poly)
+        if total > max_points:
+            raise ContourError(
+                f"drawing has more than {max_points:,} points after discretising curves "
+                "(the limit): simplify it"
+            )
+        if len(poly) >= 2:
+            out.append(poly)
+    if skipped:
+        notes.append(f"ignored {', '.join(sorted(skipped))} entities")
+    return out
+
+
+def _chains(
+    polys: list[np.ndarray], join_tol: float, notes: list[str]
+) -> list[tuple[np.ndarray, bool]]:
+    """Join entity polylines at shared end points into chains (points, closed)."""
+    from scipy.spatial import cKDTree
+
+    ends = np.array([[p[0], p[-1]] for p in polys]).reshape(-1, 2)
+    parent = np.arange(len(ends))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in cKDTree(ends).query_pairs(join_tol):
+        parent[find(i)] = find(j)
+    node = np.array([find(i) for i in range(len(ends))])
+    start, stop = node[0::2], node[1::2]
+    adj: dict[int, list[int]] = {}
+    for e, (a, b) in enumerate(zip(start, stop, strict=True)):
+        adj.setdefault(int(a), []).append(e)
+        adj.setdefault(int(b), []).append(e)
+    deg = {k: len(v) for k, v in adj.items()}
+    branch = [k for k, d in deg.items() if d > 2]
+    if branch:
+        x, y = ends[branch[0]]
+        notes.append(
+            f"the drawing branches at {len(branch)} point(s), first at ({x:.6g}, {y:.6g}) in "
+            "file units: its branches were taken as separate paths"
+        )
+    used = np.zeros(len(polys), dtype=bool)
+
+    def walk(n0: int, e0: int) -> tuple[np.ndarray, bool]:
+        parts, n, e = [], n0, e0
+        while True:
+            used[e] = True
+            p = polys[e] if start[e] == n else polys[e][::-1]
+            parts.append(p if not parts else p[1:])
+            n = int(stop[e] if start[e] == n else start[e])
+            if deg[n] != 2:
+                return np.vstack(parts), False
+            nxt = [k for k in adj[n] if not used[k]]
+            if not nxt:
+                return np.vstack(parts), n == n0
+            e = nxt[0]
+
+    chains = []
+    for n0 in (k for k, d in deg.items() if d != 2):  # open chains start at ends and branches
+        for e0 in adj[n0]:
+            if not used[e0]:
+                chains.append(walk(n0, e0))
+    for e0 in range(len(polys)):  # what is left are loops
+        if not used[e0]:
+            chains.append(walk(int(start[e0]), e0))
+    return chains
+
+
+def _restart_closed(points: np.ndarray) -> np.ndarray:
+    """A closed loop (no repeated end point) restarted at the middle of its longest segment."""
+    nxt = np.roll(points, -1, axis=0)
+    k = int(np.argmax(np.linalg.norm(nxt - points, axis=1)))
+    mid = 0.5 * (points[k] + nxt[k])
+    return np.vstack([mid[None], np.roll(points, -(k + 1), axis=0), points[k][None]])
+
+
+def _drawing_contours(
+    data: bytes,
+    ftype: str,
+    name: str,
+    placement: Placement | None,
+    unit_m: float | None,
+    max_points: int,
+    chord_tol_m: float,
+    robot,
+    every: bool,
+) -> tuple[list[Contour], LoadedContour]:
+    notes: list[str] = []
+    if ftype == "dxf" and data.lstrip().lower().startswith(b"autocad binary dxf"):
+        raise ContourError("binary DXF is not supported: save the drawing as ASCII DXF")
+    _check_text(data, ftype.upper())
+    if ftype == "svg":
+        file_unit = _svg_unit_m(data)
+    else:
+        text = data.decode("utf-8", errors="replace")
+        if "ENTITIES" not in text.upper():
+            raise ContourError("malformed DXF: it has no ENTITIES section")
+        file_unit = _dxf_unit_m(text, notes)
+    unit = float(unit_m) if unit_m is not None else file_unit
+    if not (math.isfinite(unit) and unit > 0):
+        raise ContourError("unit_m must be a positive finite number of metres per file unit")
+    scale = placement.scale if placement is not None else 1.0
+    path = _load_trimesh_path(data, ftype)
+    polys = _entity_polylines(path, chord_tol_m / (unit * scale), max_points, notes)
+    if not polys:
+        raise ContourError(
+            f"{ftype.upper()} holds no lines, arcs or curves: nothing to use as a contour"
+        )
+    chains = _chains(polys, JOIN_TOL_M / (unit * scale), notes)
+    flip = np.array([1.0, -1.0]) if ftype == "svg" else np.ones(2)
+    items = []
+    for pts, closed in chains:
+        pts = pts * unit * flip
+        if closed or (len(pts) > 3 and np.linalg.norm(pts[-1] - pts[0]) <= JOIN_TOL_M / scale):
+            loop = pts[:-1] if np.linalg.norm(pts[-1] - pts[0]) <= JOIN_TOL_M / scale else pts
+            # drop the consecutive duplicates first so the longest segment is a real one
+            keep = np.concatenate([[True], np.any(np.abs(np.diff(loop, axis=0)) > 1e-12, axis=1)])
+            loop = loop[keep]
+            if len(loop) >= 3:
+                items.append((_restart_closed(loop), True))
+                continue
+        items.append((pts, False))
+    lengths = [
+        float(np.linalg.norm(np.diff(np.vstack([p, p[:1]]) if c else p, axis=0), axis=1).sum())
+        for p, c in items
+    ]
+    order = np.argsort(lengths)[::-1]
+    items = [items[i] for i in order]
+    if not every:
+        if len(items) > 1:
+            notes.append(
+                f"the drawing has {len(items)} separate paths: took the longest "
+                f"({lengths[order[0]] * 1e3 * scale:.1f} mm); load them all with load_contours"
+            )
+        items = items[:1]
+    allp = np.vstack([p for p, _ in items])
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    if placement is None:
+        placement = default_placement((lo * scale, hi * scale), robot)
+        notes.append(
+            "placed with its centre at "
+            f"({placement.offset_m[0] * 1e3:.0f}, {placement.offset_m[1] * 1e3:.0f}) mm"
+        )
+    centre = 0.5 * (lo + hi)
+    out = []
+    for k, (p, closed) in enumerate(items):
+        nm = name if len(items) == 1 else f"{name}#{k + 1}"
+        out.append(_make_contour(placement.apply(p, centre), closed, nm))
+    report = LoadedContour(out[0], ftype, unit, placement, tuple(notes), len(chains))
+    return out, report
+
+
+# --- public API --------------------------------------------------------------------------------
+def _load(
+    source, name, filetype, placement, unit_m, max_bytes, max_points, chord_tol_m, robot, every
+):
+    if not (chord_tol_m > 0 and math.isfinite(chord_tol_m)):
+        raise ContourError("chord_tol_m must be a positive finite number of metres")
+    data, name, ftype = _read_source(source, name, filetype, max_bytes)
+    if ftype == "csv":
+        _check_text(data, "CSV")
+        pts, unit = _parse_csv(_decode_utf8(data, "CSV"), max_points)
+        if unit_m is not None:
+            raise ContourError("unit_m does not apply to CSV: its header names the units")
+        if placement is not None:
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            pts = placement.apply(pts, 0.5 * (lo + hi))
+        c = _csv_contour(pts, name)
+        return [c], LoadedContour(c, "csv", unit, placement)
+    return _drawing_contours(
+        data, ftype, name, placement, unit_m, max_points, chord_tol_m, robot, every
+    )
+
+
+def read_contour(
+    source: str | Path | bytes,
+    *,
+    name: str | None = None,
+    filetype: str | None = None,
+    placement: Placement | None = None,
+    unit_m: float | None = None,
+    max_bytes: int = 20_000_000,
+    max_points: int = 200_000,
+    chord_tol_m: float = DEFAULT_CHORD_TOL_M,
+    robot=None,
+) -> LoadedContour:
+    """Load one contour and report the loader's decisions (units, placement, notes).
+
+    ``source``: a path (str or Path) or the file's bytes (give ``name`` or ``filetype`` then, or
+    the type is guessed from the content). ``unit_m`` overrides a drawing's unit (metres per file
+    unit). ``robot`` (RobotParams) sets the reach used by the default placement.
+    """
+    return _load(
+        source,
+        name,
+        filetype,
+        placement,
+        unit_m,
+        max_bytes,
+        max_points,
+        chord_tol_m,
+        robot,
+        every=False,
+    )[1]
+
+
+def load_contour(
+    source: str | Path | bytes,
+    *,
+    name: str | None = None,
+    filetype: str | None = None,
+    placement: Placement | None = None,
+    unit_m: float | None = None,
+    max_bytes: int = 20_000_000,
+    max_points: int = 200_000,
+    chord_tol_m: float = DEFAULT_CHORD_TOL_M,
+    robot=None,
+) -> Contour:
+    """Load a contour from CSV, SVG or DXF (see the module docstring and :func:`read_contour`)."""
+    return read_contour(
+        source,
+        name=name,
+        filetype=filetype,
+        placement=placement,
+        unit_m=unit_m,
+        max_bytes=max_bytes,
+        max_points=max_points,
+        chord_tol_m=chord_tol_m,
+        robot=robot,
+    ).contour
+
+
+def load_contours(
+    source: str | Path | bytes,
+    *,
+    name: str | None = None,
+    filetype: str | None = None,
+    placement: Placement | None = None,
+    unit_m: float | None = None,
+    max_bytes: int = 20_000_000,
+    max_points: int = 200_000,
+    chord_tol_m: float = DEFAULT_CHORD_TOL_M,
+    robot=None,
+) -> list[Contour]:
+    """Every chain of a drawing, longest first, placed together (their layout kept).
+
+    A CSV file gives a list of one contour.
+    """
+    return _load(
+        source,
+        name,
+        filetype,
+        placement,
+        unit_m,
+        max_bytes,
+        max_points,
+        chord_tol_m,
+        robot,
+        every=True,
+    )[0]
+
+
+def save_contour_csv(contour: Contour) -> str:
+    """CSV text (``x_m,y_m``, full precision) that :func:`load_contour` reads back exactly.
+
+    A closed contour repeats its first point as the last row (the closed convention).
+    """
+    pts = contour.path_points
+    lines = ["x_m,y_m"] + [f"{x!r},{y!r}" for x, y in pts.tolist()]
+    return "\n".join(lines) + "\n"
+
+
+def self_intersections(contour: Contour) -> np.ndarray:
+    """Points (K, 2) where the contour crosses or touches itself (non-adjacent segments meet).
+
+    Uses shapely (STRtree); a collinear overlap reports the overlap's end points.
+    """
+    import shapely
+
+    pp = contour.path_points
+    n = len(pp) - 1
+    segs = shapely.linestrings(np.stack([pp[:-1], pp[1:]], axis=1))
+    i, j = shapely.STRtree(segs).query(segs, predicate="intersects")
+    keep = j > i
+    i, j = i[keep], j[keep]
+    if len(i) == 0:
+        return np.zeros((0, 2))
+    inter = shapely.intersection(segs[i], segs[j])
+    adjacent = (j == i + 1) | (contour.closed & (i == 0) & (j == n - 1))
+    # neighbours always share their common vertex; they count only when they overlap
+    bad = ~adjacent | (shapely.length(inter) > 0)
+    pts = shapely.get_coordinates(inter[bad])
+    if len(pts) == 0:
+        return np.zeros((0, 2))
+    return np.unique(np.round(pts, 12), axis=0)
+
+
+__all__ = [
+    "ACCEPTED_HEADERS",
+    "SUPPORTED_TYPES",
+    "ContourError",
+    "LoadedContour",
+    "Placement",
+    "default_placement",
+    "load_contour",
+    "load_contours",
+    "read_contour",
+    "save_contour_csv",
+    "self_intersections",
+]
