@@ -211,7 +211,7 @@ def run(design: Design, progress: Progress | None = None) -> PipelineResult:
         voltage_limit=opt.voltage_limit,
         encoder_quantization=opt.encoder_quantization,
     )
-    sim = simulate(traj, robot, sopt)
+    sim = simulate(traj, robot, sopt, target_at=contour.at if opt.split else None)
     tm["simulate"] = (time.perf_counter() - t2) * 1e3
     baseline = None
     if opt.with_baseline and opt.split:

@@ -10,6 +10,7 @@ Micro: each galvo axis is the linear servo a θ̈ + b θ̇ + k θ = g k u (deg, 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -20,6 +21,8 @@ from .kinematics import fk, galvo_fk, galvo_ik, rot
 from .kinematics import spot as spot_position
 from .micro import Trajectory
 from .params import MacroParams, MicroParams, RobotParams
+
+TargetFn = Callable[[np.ndarray], np.ndarray]
 
 
 class MicroMode(StrEnum):
@@ -34,6 +37,7 @@ class SimOptions:
     voltage_limit: bool = True  # clip galvo commands at ±voltage_limit_V
     encoder_quantization: bool = True  # macro encoders at 2**encoder_bits counts per turn
     substeps: int = 2  # RK4 steps per macro period (error < 1e-12 m against 32, see tests)
+    average_ff: bool = True  # eq 24's feedforward averaged over the hold period (False: sampled)
 
 
 @dataclass(frozen=True)
@@ -106,8 +110,22 @@ class MacroRun:
     saturated_fraction: float
 
 
+def _period_average(x: np.ndarray, os_: int) -> np.ndarray:
+    """Trapezoidal mean of x over each run of ``os_`` micro periods, one row per macro sample."""
+    K = (len(x) - 1) // os_
+    seg = x[: K * os_ + 1]
+    mid = 0.5 * (seg[:-1] + seg[1:])
+    avg = mid.reshape(K, os_, -1).mean(axis=1)
+    return np.vstack([avg, x[-1:]])
+
+
 def simulate_macro(
-    traj: Trajectory, robot: RobotParams, *, quantize: bool = True, substeps: int = 2
+    traj: Trajectory,
+    robot: RobotParams,
+    *,
+    quantize: bool = True,
+    substeps: int = 2,
+    average_ff: bool = True,
 ) -> MacroRun:
     """PD + feedforward (eq 24) at the macro period on the rigid plant; the arm starts on the plan."""
     mp = robot.macro
@@ -116,7 +134,10 @@ def simulate_macro(
     K = len(rows) - 1
     th_d = traj.theta[rows].tolist()
     w_d = traj.omega[rows].tolist()
-    ff = traj.tau[rows].tolist()  # M(θd) θ̈d + c(θd, θ̇d): the planned torque (eq 24)
+    a_d = traj.alpha[rows].tolist()
+    # M(θd) θ̈d + c(θd, θ̇d), the planned torque of eq 24, averaged over the coming hold period:
+    # sampling it at t_k alone puts a whole period's torque error wherever S̈ jumps mid-period
+    ff = _period_average(traj.tau, os_).tolist() if average_ff else traj.tau[rows].tolist()
     kp1, kp2 = mp.kp
     kv1, kv2 = mp.kv
     lim1, lim2 = mp.tau_limit_Nm
@@ -132,8 +153,15 @@ def simulate_macro(
     for k in range(K + 1):
         if quantize:
             m = (round(th[0] / lsb) * lsb, round(th[1] / lsb) * lsb)
-            # velocity from encoder differences, as a drive computes it
-            v = w_d[0] if prev is None else ((m[0] - prev[0]) / T, (m[1] - prev[1]) / T)
+            # velocity from encoder differences, as a drive computes it; a difference is the
+            # velocity half a period ago, so add the reference acceleration's share of T/2
+            if prev is None:
+                v = w_d[0]
+            else:
+                v = (
+                    (m[0] - prev[0]) / T + a_d[k][0] * T / 2,
+                    (m[1] - prev[1]) / T + a_d[k][1] * T / 2,
+                )
         else:
             m, v = th, w
         meas.append(m)
@@ -190,21 +218,33 @@ def _galvo_response(u: np.ndarray, up: MicroParams) -> np.ndarray:
     return u0 * up.gain_deg_per_V + lfilter(b, a, u - u0, axis=0)
 
 
+def _interp_rows(a: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Rows of ``a`` at fractional indices (linear; ``a`` is smooth between micro samples)."""
+    r = np.clip(rows, 0, len(a) - 1)
+    i = np.minimum(np.floor(r).astype(int), len(a) - 2)
+    w = (r - i)[..., None] if a.ndim > 1 else r - i
+    return a[i] * (1 - w) + a[i + 1] * w
+
+
 def _predicted_targets(
-    traj: Trajectory, run: MacroRun, robot: RobotParams, mode: MicroMode, span: np.ndarray
+    traj: Trajectory,
+    run: MacroRun,
+    robot: RobotParams,
+    mode: MicroMode,
+    span: np.ndarray,
+    target_at: TargetFn | None = None,
 ) -> np.ndarray:
-    """Mirror angles (deg) wanted at micro rows k·os + span for each macro sample k (K, len(span), 2).
+    """Mirror angles (deg) wanted at micro rows k·os + span (fractional allowed), (K, len(span), 2).
 
     The macro's tip is estimated from the measured error at sample k (eq 25): held constant
     (interp) or extrapolated with the measured error rate (feedforward), then the offset that puts
-    the spot on its target is turned into mirror angles (eq 26).
+    the spot on its target is turned into mirror angles (eq 26). ``target_at(s)`` gives the exact
+    target between samples (corners included); without it the samples are interpolated.
     """
     mp, up = robot.macro, robot.micro
     os_ = robot.oversample
-    n = len(traj.t)
     K = len(run.theta_meas) - 1
-    rows = np.arange(K)[:, None] * os_ + span[None, :]
-    rows_c = np.clip(rows, 0, n - 1)
+    rows = np.arange(K)[:, None] * os_ + np.asarray(span, dtype=float)[None, :]
     th_d_k = traj.theta[np.arange(K) * os_]  # reference at the samples
     e_k = th_d_k - run.theta_meas[:K]  # joint error θd − θ (eq 25, in joint space)
     e = np.broadcast_to(e_k[:, None, :], (*rows.shape, 2))
@@ -212,18 +252,23 @@ def _predicted_targets(
         # error rate from the last two samples: an encoder difference lags by half a period, so
         # compare it with the reference difference over the same period, not with ω_d(t_k)
         de_k = np.vstack([np.zeros((1, 2)), np.diff(e_k, axis=0)]) / robot.macro.period_s
-        dt = (span * robot.micro.period_s)[None, :, None]
+        dt = (np.asarray(span, dtype=float) * robot.micro.period_s)[None, :, None]
         e = e + de_k[:, None, :] * dt
-    th_est = traj.theta[rows_c] - e
-    off = rot(-th_est[..., 1], traj.spot[rows_c] - fk(th_est, mp))
+    th_est = _interp_rows(traj.theta, rows) - e
+    if target_at is None:
+        target = _interp_rows(traj.spot, rows)
+    else:
+        target = target_at(_interp_rows(traj.s, rows))
+    off = rot(-th_est[..., 1], target - fk(th_est, mp))
     return galvo_ik(off, up)
 
 
-def _micro_commands_interp(traj, run, robot) -> np.ndarray:
+def _micro_commands_interp(traj, run, robot, target_at=None) -> np.ndarray:
     """Paper baseline: at sample k aim for the target of sample k+1; ramp linearly to it."""
     os_ = robot.oversample
     up = robot.micro
-    ends = _predicted_targets(traj, run, robot, MicroMode.INTERP, np.array([os_]))[:, 0, :]
+    ends = _predicted_targets(traj, run, robot, MicroMode.INTERP, np.array([os_]), target_at)
+    ends = ends[:, 0, :]
     start = np.vstack([traj.theta_m_deg[:1], ends[:-1]])
     j = (np.arange(os_) / os_)[None, :, None]
     cmd = start[:, None, :] + (ends - start)[:, None, :] * j
@@ -231,29 +276,49 @@ def _micro_commands_interp(traj, run, robot) -> np.ndarray:
     return cmd / up.gain_deg_per_V
 
 
-def _micro_commands_feedforward(traj, run, robot) -> np.ndarray:
-    """Inverse galvo model on the predicted wanted angles, evaluated half a period ahead (ZOH)."""
+def _micro_commands_feedforward(traj, run, robot, target_at=None) -> np.ndarray:
+    """Inverse galvo model on the predicted wanted angles, averaged over each hold interval.
+
+    u[n] holds over [t_n, t_n + h]. The continuous inverse a ÿ + b ẏ + k y is weighted by a hat
+    of half-width h centred on the interval: its ÿ term becomes the second difference of y at
+    the half-steps t_n − h/2, t_n + h/2, t_n + 3h/2, which places the impulse of a corner (a jump
+    in ẏ) on the right intervals instead of smearing it over three.
+    """
     os_ = robot.oversample
     up = robot.micro
     h = up.period_s
-    span = np.arange(-1, os_ + 2)  # rows k·os−1 … k·os+os+1 for the differences
-    y = _predicted_targets(traj, run, robot, MicroMode.FEEDFORWARD, span)
-    # u[n] holds over [t_n, t_n+h]: evaluate the inverse model at its middle, t_n + h/2
-    yn, yn1 = y[:, 1:-2], y[:, 2:-1]
-    ym, yn2 = y[:, :-3], y[:, 3:]
-    val = 0.5 * (yn + yn1)
-    dval = (yn1 - yn) / h
-    ddval = 0.5 * ((yn1 - 2 * yn + ym) + (yn2 - 2 * yn1 + yn)) / h**2
-    u = (up.inertia * ddval + up.damping * dval + up.stiffness * val) / up.input_coeff
+    span = np.arange(-1, 2 * os_ + 2) / 2.0  # half-steps from k·os − ½ to k·os + os + ½
+    y = _predicted_targets(traj, run, robot, MicroMode.FEEDFORWARD, span, target_at)
+    j = np.arange(os_)
+    i0 = 2 * j + 1  # index of t_n in span
+    y_n, y_n1 = y[:, i0], y[:, i0 + 2]
+    y_mh, y_ph, y_3h = y[:, i0 - 1], y[:, i0 + 1], y[:, i0 + 3]
+    ddval = (y_3h - 2 * y_ph + y_mh) / h**2
+    dval = (y_n1 - y_n) / h
+    u = (up.inertia * ddval + up.damping * dval + up.stiffness * y_ph) / up.input_coeff
     u = u.reshape(-1, 2)
     return np.vstack([u, u[-1:]])
 
 
-def simulate(traj: Trajectory, robot: RobotParams, options: SimOptions | None = None) -> SimResult:
-    """Simulate the plan in closed loop; see the module docstring."""
+def simulate(
+    traj: Trajectory,
+    robot: RobotParams,
+    options: SimOptions | None = None,
+    target_at: TargetFn | None = None,
+) -> SimResult:
+    """Simulate the plan in closed loop; see the module docstring.
+
+    ``target_at(s)`` is the contour P(s) (``Contour.at``): the micro uses it between samples.
+    """
     opt = options or SimOptions()
     mp, up = robot.macro, robot.micro
-    run = simulate_macro(traj, robot, quantize=opt.encoder_quantization, substeps=opt.substeps)
+    run = simulate_macro(
+        traj,
+        robot,
+        quantize=opt.encoder_quantization,
+        substeps=opt.substeps,
+        average_ff=opt.average_ff,
+    )
     t = traj.t
     theta = hermite(t, run.sub_t, run.sub_theta, run.sub_omega)
     os_ = robot.oversample
@@ -261,9 +326,9 @@ def simulate(traj: Trajectory, robot: RobotParams, options: SimOptions | None = 
     if opt.split:
         mode = MicroMode(opt.micro_mode)
         if mode is MicroMode.INTERP:
-            u = _micro_commands_interp(traj, run, robot)
+            u = _micro_commands_interp(traj, run, robot, target_at)
         else:
-            u = _micro_commands_feedforward(traj, run, robot)
+            u = _micro_commands_feedforward(traj, run, robot, target_at)
         # the mirrors cannot be commanded past their mechanical range
         umax_mirror = up.mirror_limit_deg / up.gain_deg_per_V
         u = np.clip(u, -umax_mirror * 1.02, umax_mirror * 1.02)
