@@ -1,0 +1,1 @@
+"""Dual-arm coordinated carrying of a flexible object (seed 001)."""

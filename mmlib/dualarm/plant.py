@@ -1,0 +1,172 @@
+"""The true plant: arm a, arm b and the carried object as a body on springs (eq 2.2 – 2.4).
+
+The object is a point body of mass m in the (y, z) plane, tied to each gripper by a spring of
+stiffness K = diag(K2, K3) (N/m, optionally with a small damping, N·s/m). The internal force
+``f_r = ½(f_a − f_b) = ½ K X_r`` then depends on the relative position X_r only (eq 2.2), and the
+object obeys ``m p̈_o + m g e_z = f_a + f_b`` (eq 2.4). The state is integrated with fixed-step RK4 at
+a step well below the controller's sample period, the joint torques held (zero-order hold) and
+already clipped at the arms' limits.
+
+State vector x (12): q_a2, q_a3, q_b2, q_b3 (rad), p_oy, p_oz (m), then their rates.
+The hot loop is scalar Python on tuples: a 12-state RK4 step costs a few tens of microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import FRICTION_BAND_RAD_S, GRAVITY_M_S2, ArmModel, tip
+
+N_STATE = 12
+
+
+@dataclass(frozen=True)
+class ObjectParams:
+    """The carried object and its flexible couplings (one spring per gripper)."""
+
+    mass_kg: float = 11.0
+    stiffness_N_m: tuple[float, float] = (1.0e5, 1.0e5)  # K2 (y), K3 (z)
+    damping_N_s_m: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not (self.mass_kg > 0 and math.isfinite(self.mass_kg)):
+            raise ValueError(f"object mass must be positive, got {self.mass_kg}")
+        if min(self.stiffness_N_m) <= 0 or not all(map(math.isfinite, self.stiffness_N_m)):
+            raise ValueError(f"coupling stiffness must be positive, got {self.stiffness_N_m}")
+        if min(self.damping_N_s_m) < 0:
+            raise ValueError("coupling damping must be non-negative")
+
+
+def _consts(arm: ArmModel) -> tuple[float, ...]:
+    c = arm.constants()
+    # append cos/sin of beta2, beta3 for angle-sum identities in the hot loop
+    return (*c, math.cos(arm.beta2), math.sin(arm.beta2), math.cos(arm.beta3), math.sin(arm.beta3))
+
+
+def _arm_terms(c: tuple[float, ...], q2: float, q3: float, w2: float, w3: float):
+    """Tip position/velocity, Jacobian, inertia and bias torque of one arm (paper angle sense)."""
+    (a2, rt, cbt, sbt, m11c, k2, k3, m22, _b3, g2c, _b2, g3a, g3c,
+     B2, B3, Tp2, Tp3, Tn2, Tn3, by, bz, cb2, sb2, cb3, sb3) = c  # fmt: skip
+    c1, s1 = math.cos(q2), -math.sin(q2)  # φ1 = −q2
+    q23 = q2 + q3
+    c2, s2 = math.cos(q23), -math.sin(q23)  # φ2 = −(q2 + q3)
+    ct, st = c2 * cbt - s2 * sbt, s2 * cbt + c2 * sbt  # cos, sin(φ2 + βt)
+    y, z = by + a2 * c1 + rt * ct, bz + a2 * s1 + rt * st
+    j11, j12 = a2 * s1 + rt * st, rt * st  # J = −∂/∂φ (paper sense)
+    j21, j22 = -(a2 * c1 + rt * ct), -rt * ct
+    vy, vz = j11 * w2 + j12 * w3, j21 * w2 + j22 * w3
+    cf, sf = c2 * c1 + s2 * s1, s2 * c1 - c2 * s1  # cos, sin(φ2 − φ1)
+    cd, sd = cf * cb3 - sf * sb3, sf * cb3 + cf * sb3  # cos, sin(δ), δ = φ2 − φ1 + β3
+    m11, m12 = m11c + 2.0 * k2 * cd, k3 + k2 * cd
+    h = -k2 * sd
+    g3 = -g3c * (c2 * cb3 - s2 * sb3)
+    g2 = -(g2c * (c1 * cb2 - s1 * sb2) + g3a * c1) + g3
+    t2, t3 = math.tanh(w2 / FRICTION_BAND_RAD_S), math.tanh(w3 / FRICTION_BAND_RAD_S)
+    d2 = -h * (2.0 * w2 * w3 + w3 * w3) + g2 + B2 * w2 + (Tp2 if t2 > 0 else Tn2) * t2
+    d3 = h * w2 * w2 + g3 + B3 * w3 + (Tp3 if t3 > 0 else Tn3) * t3
+    return y, z, vy, vz, j11, j12, j21, j22, m11, m12, m22, d2, d3
+
+
+def _deriv(x, tau, ca, cb, obj):
+    qa2, qa3, qb2, qb3, oy, oz, wa2, wa3, wb2, wb3, voy, voz = x
+    ta2, ta3, tb2, tb3 = tau
+    m, ky, kz, cy, cz = obj
+    ya, za, vya, vza, a11, a12, a21, a22, am11, am12, am22, ad2, ad3 = _arm_terms(
+        ca, qa2, qa3, wa2, wa3
+    )
+    yb, zb, vyb, vzb, b11, b12, b21, b22, bm11, bm12, bm22, bd2, bd3 = _arm_terms(
+        cb, qb2, qb3, wb2, wb3
+    )
+    # forces the grippers apply to the object through the springs (f_a, f_b of eq 2.2)
+    fay = ky * (ya - oy) + cy * (vya - voy)
+    faz = kz * (za - oz) + cz * (vza - voz)
+    fby = ky * (yb - oy) + cy * (vyb - voy)
+    fbz = kz * (zb - oz) + cz * (vzb - voz)
+    # arm a: H q̈ = M − D − Jᵀ f_a (eq 2.3)
+    r2 = ta2 - ad2 - (a11 * fay + a21 * faz)
+    r3 = ta3 - ad3 - (a12 * fay + a22 * faz)
+    det = am11 * am22 - am12 * am12
+    aa2, aa3 = (am22 * r2 - am12 * r3) / det, (am11 * r3 - am12 * r2) / det
+    r2 = tb2 - bd2 - (b11 * fby + b21 * fbz)
+    r3 = tb3 - bd3 - (b12 * fby + b22 * fbz)
+    det = bm11 * bm22 - bm12 * bm12
+    ab2, ab3 = (bm22 * r2 - bm12 * r3) / det, (bm11 * r3 - bm12 * r2) / det
+    # object: m p̈ + m g e_z = f_a + f_b (eq 2.4)
+    ay, az = (fay + fby) / m, (faz + fbz) / m - GRAVITY_M_S2
+    return (wa2, wa3, wb2, wb3, voy, voz, aa2, aa3, ab2, ab3, ay, az)
+
+
+class Plant:
+    """Both arms and the object; ``advance`` integrates over one held-torque interval."""
+
+    def __init__(self, arm_a: ArmModel, arm_b: ArmModel, obj: ObjectParams) -> None:
+        self.arm_a, self.arm_b, self.obj = arm_a, arm_b, obj
+        self._ca, self._cb = _consts(arm_a), _consts(arm_b)
+        self._o = (obj.mass_kg, *obj.stiffness_N_m, *obj.damping_N_s_m)
+
+    def initial_state(self) -> np.ndarray:
+        """Arms at rest at their initial angles; the object hanging in equilibrium below the
+        midpoint of the grippers."""
+        qa, qb = np.array(self.arm_a.q_init), np.array(self.arm_b.q_init)
+        mid = 0.5 * (tip(self.arm_a, qa) + tip(self.arm_b, qb))
+        sag = self.obj.mass_kg * GRAVITY_M_S2 / (2.0 * self.obj.stiffness_N_m[1])
+        x = np.zeros(N_STATE)
+        x[0:2], x[2:4], x[4], x[5] = qa, qb, mid[0], mid[1] - sag
+        return x
+
+    def derivative(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return np.array(
+            _deriv(tuple(map(float, x)), tuple(map(float, tau)), self._ca, self._cb, self._o)
+        )
+
+    def advance(
+        self, x: np.ndarray, tau: np.ndarray, duration_s: float, n_steps: int
+    ) -> np.ndarray:
+        """RK4 over ``duration_s`` in ``n_steps`` steps with the torques ``tau`` held (N·m)."""
+        h = duration_s / n_steps
+        h2, h6 = 0.5 * h, h / 6.0
+        ca, cb, o = self._ca, self._cb, self._o
+        t = (float(tau[0]), float(tau[1]), float(tau[2]), float(tau[3]))
+        s = tuple(map(float, x))
+        for _ in range(n_steps):
+            k1 = _deriv(s, t, ca, cb, o)
+            k2 = _deriv(tuple([a + h2 * b for a, b in zip(s, k1, strict=True)]), t, ca, cb, o)
+            k3 = _deriv(tuple([a + h2 * b for a, b in zip(s, k2, strict=True)]), t, ca, cb, o)
+            k4 = _deriv(tuple([a + h * b for a, b in zip(s, k3, strict=True)]), t, ca, cb, o)
+            s = tuple([
+                a + h6 * (b + 2.0 * (c + d) + e)
+                for a, b, c, d, e in zip(s, k1, k2, k3, k4, strict=True)
+            ])  # fmt: skip
+        return np.array(s)
+
+    def gripper_forces(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forces f_a, f_b (N) the grippers apply to the object (eq 2.2)."""
+        ya, za, vya, vza, *_ = _arm_terms(self._ca, *map(float, (x[0], x[1], x[6], x[7])))
+        yb, zb, vyb, vzb, *_ = _arm_terms(self._cb, *map(float, (x[2], x[3], x[8], x[9])))
+        _, ky, kz, cy, cz = self._o
+        fa = np.array(
+            [ky * (ya - x[4]) + cy * (vya - x[10]), kz * (za - x[5]) + cz * (vza - x[11])]
+        )
+        fb = np.array(
+            [ky * (yb - x[4]) + cy * (vyb - x[10]), kz * (zb - x[5]) + cz * (vzb - x[11])]
+        )
+        return fa, fb
+
+    def energy(self, x: np.ndarray) -> float:
+        """Total mechanical energy (kinetic + gravity + spring), J — conserved without friction,
+        damping and torques (used by the tests)."""
+        from .model import mass_matrix, potential_energy
+
+        e = 0.0
+        for arm, q, w in ((self.arm_a, x[0:2], x[6:8]), (self.arm_b, x[2:4], x[8:10])):
+            e += 0.5 * float(w @ mass_matrix(arm, q) @ w) + potential_energy(arm, q)
+            p = tip(arm, q)
+            d = p - x[4:6]
+            e += 0.5 * (
+                self.obj.stiffness_N_m[0] * d[0] ** 2 + self.obj.stiffness_N_m[1] * d[1] ** 2
+            )
+        m = self.obj.mass_kg
+        return e + 0.5 * m * float(x[10:12] @ x[10:12]) + m * GRAVITY_M_S2 * float(x[5])
