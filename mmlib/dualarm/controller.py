@@ -1,0 +1,221 @@
+"""Model-deviation-compensation control (eq 3.2) of the coupled dual-arm model (eqs 2.1 – 2.8), the
+theorem's gain bounds (condition ii) and the master-slave baseline.
+
+Coordinates (eq 2.1): X_r = P_a − P_b (relative), X_o = ½(P_a + P_b) (absolute), X = [X_r; X_o],
+each in the (y, z) plane, so X and the torque vector M = [M_a; M_b] both have four entries.
+Controllers keep their integral state in a small object owned by one simulation run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import (
+    GRAVITY_M_S2,
+    ArmModel,
+    ArmParams,
+    bias,
+    jacobian,
+    jdot_qdot,
+    mass_matrix,
+    tip,
+)
+
+CONTROLS = ("coupled", "master-slave")
+SQRT2P1 = 1.0 + math.sqrt(2.0)
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Gains of eq 3.2 and the controller's model error.
+
+    ``model_error`` e sets the estimated arm models: link masses, inertias and armatures × (1 − e)
+    (so the arms' Ĥ and gravity are off by e), friction not modelled (D̂ ≠ D); the estimated
+    coupling ĥ = ½ K X_r has no damping term (paper §4: K̄ = 0).
+    """
+
+    ks: float = 110.0  # k̄s, 1/s (inside condition ii; see dualarm_README.md for the choice)
+    kd: float = 2000.0  # k̄d, 1/s²
+    C: float = 30.0  # sliding line slope c_i, 1/s (eq 3.1)
+    model_error: float = 0.3
+    # joint rates from the encoders by backward difference (the PUMA has no tachometers), or the
+    # plant's exact joint rates ("measured")
+    velocity: str = "difference"
+    ms_payload_share: float = 0.5  # master-slave: share of the object's weight each arm models
+
+    def __post_init__(self) -> None:
+        if not (self.ks > 0 and self.kd > 0 and self.C > 0):
+            raise ValueError("gains ks, kd and C must be positive")
+        if not all(map(math.isfinite, (self.ks, self.kd, self.C))):
+            raise ValueError("gains must be finite")
+        if not 0.0 <= self.model_error < 1.0:
+            raise ValueError(f"model error must lie in [0, 1), got {self.model_error}")
+        if self.velocity not in ("measured", "difference"):
+            raise ValueError(f"velocity must be 'measured' or 'difference', got {self.velocity!r}")
+
+
+def estimated_arm(p: ArmParams, model_error: float) -> ArmModel:
+    """The controller's model of an arm (Ĥ, D̂ of eq 3.2)."""
+    e = model_error
+    return ArmModel.from_params(
+        p.scaled(inertia=1.0 - e, armature=(1.0 - e, 1.0 - e), friction=0.0)
+    )
+
+
+@dataclass(frozen=True)
+class GainCheck:
+    """The theorem's condition ii: k̄s > (1+√2)γ1 and γ1 k̄s < k̄d < k̄s²/(1+√2)."""
+
+    ks: float
+    kd: float
+    C: float
+    gamma1: float
+    ks_min: float
+    kd_min: float
+    kd_max: float
+    meets_bounds: bool
+
+    def as_dict(self) -> dict[str, float | bool]:
+        return {
+            "ks": self.ks, "kd": self.kd, "C": self.C, "gamma1": self.gamma1,
+            "ks_min": self.ks_min, "kd_min": self.kd_min, "kd_max": self.kd_max,
+            "meets_bounds": self.meets_bounds,
+        }  # fmt: skip
+
+
+def check_gains(ks: float, kd: float, C: float, gamma1: float) -> GainCheck:
+    """Check condition ii of the theorem (§3.2) for the operator gain γ1 = sup‖Ĥ⁻¹H‖."""
+    ks_min, kd_min, kd_max = SQRT2P1 * gamma1, gamma1 * ks, ks * ks / SQRT2P1
+    ok = bool(ks > ks_min and kd_min < kd < kd_max)
+    return GainCheck(ks, kd, C, gamma1, ks_min, kd_min, kd_max, ok)
+
+
+# ---- the coupled operational-space model (eq 2.8) ------------------------------------------------
+
+
+def _inv2(A: np.ndarray) -> np.ndarray:
+    a, b, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    det = a * d - b * c
+    if det == 0.0:
+        raise np.linalg.LinAlgError("singular Jacobian")
+    return np.array([[d, -b], [-c, a]]) / det
+
+
+def coupled_model(
+    arm_a: ArmModel,
+    arm_b: ArmModel,
+    mass_kg: float,
+    stiffness: np.ndarray,
+    qa: np.ndarray,
+    qb: np.ndarray,
+    qda: np.ndarray,
+    qdb: np.ndarray,
+    *,
+    with_friction: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """H (4×4) and D (4) of eq 2.7–2.8 with R1 = R2 = I, H_o = m I, D_o = m g e_z and the internal
+    force h(X_r) = ½ K X_r of the spring-coupled object."""  # fmt: skip
+    Ja, Jb = jacobian(arm_a, qa), jacobian(arm_b, qb)
+    Ha, Hb = mass_matrix(arm_a, qa), mass_matrix(arm_b, qb)
+    HJa, HJb = Ha @ _inv2(Ja), Hb @ _inv2(Jb)
+    Ho = mass_kg * np.eye(2)
+    H = np.block([
+        [0.5 * HJa, HJa + 0.5 * Ja.T @ Ho],
+        [-0.5 * HJb, HJb + 0.5 * Jb.T @ Ho],
+    ])  # eq 2.8  # fmt: skip
+    Do = np.array([0.0, mass_kg * GRAVITY_M_S2])
+    Xr = tip(arm_a, qa) - tip(arm_b, qb)
+    h = 0.5 * stiffness * Xr  # eq 2.2: f_r = ½(f_a − f_b) = h(X_r)
+    # eq 2.8 (the paper's "J̇ Ẋ" terms carry the factor H J⁻¹ that eq 2.5 implies)
+    Da = (
+        bias(arm_a, qa, qda, with_friction=with_friction)
+        + 0.5 * Ja.T @ (Do + 2 * h)
+        - HJa @ jdot_qdot(arm_a, qa, qda)
+    )
+    Db = (
+        bias(arm_b, qb, qdb, with_friction=with_friction)
+        + 0.5 * Jb.T @ (Do - 2 * h)
+        - HJb @ jdot_qdot(arm_b, qb, qdb)
+    )
+    return H, np.concatenate([Da, Db])
+
+
+def operator_gain(H_hat: np.ndarray, H: np.ndarray) -> float:
+    """‖Ĥ⁻¹H‖₂ (spectral norm), the pointwise gain of the operator H1 in the theorem."""
+    return float(np.linalg.norm(np.linalg.solve(H_hat, H), 2))
+
+
+# ---- controllers ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Desired state at one sample: X_od, Ẋ_od, Ẍ_od (m, m/s, m/s²) and the constant X_rd (m)."""
+
+    xo: np.ndarray
+    vo: np.ndarray
+    ao: np.ndarray
+    xr: np.ndarray
+
+
+class CoupledController:
+    """Eq 3.2 at sample period T: M = D̂ + Ĥ[Ẍ_d − C(Ẋ − Ẋ_d)] − k̄s Ĥ U − k̄d ∫ Ĥ U dτ."""
+
+    def __init__(self, arm_a: ArmModel, arm_b: ArmModel, mass_kg: float, stiffness: np.ndarray,
+                 gains: ControllerParams, period_s: float) -> None:  # fmt: skip
+        self.a, self.b, self.m, self.K = arm_a, arm_b, mass_kg, np.asarray(stiffness, float)
+        self.g, self.T = gains, period_s
+        self.integral = np.zeros(4)  # ∫ Ĥ U dτ, N·m·s... times 1/s² gain → N·m
+
+    def __call__(self, qa, qb, qda, qdb, ref: Reference) -> np.ndarray:
+        g = self.g
+        Pa, Pb = tip(self.a, qa), tip(self.b, qb)
+        Va, Vb = jacobian(self.a, qa) @ qda, jacobian(self.b, qb) @ qdb
+        E = np.concatenate([Pa - Pb - ref.xr, 0.5 * (Pa + Pb) - ref.xo])  # eq 3.1
+        Ed = np.concatenate([Va - Vb, 0.5 * (Va + Vb) - ref.vo])
+        U = Ed + g.C * E  # eq 3.1
+        H, D = coupled_model(self.a, self.b, self.m, self.K, qa, qb, qda, qdb, with_friction=False)
+        self.integral += (H @ U) * self.T
+        Xdd = np.concatenate([np.zeros(2), ref.ao])
+        return D + H @ (Xdd - g.C * Ed) - g.ks * (H @ U) - g.kd * self.integral  # eq 3.2
+
+
+class _SingleArm:
+    """The same compensation law for one arm in its own gripper coordinates (Ĥ = H_arm J⁻¹)."""
+
+    def __init__(self, arm: ArmModel, load_N: float, gains: ControllerParams, period_s: float):
+        self.arm, self.load, self.g, self.T = arm, load_N, gains, period_s
+        self.integral = np.zeros(2)
+
+    def __call__(self, q, qd, pd, vd, ad) -> np.ndarray:
+        g = self.g
+        J = jacobian(self.arm, q)
+        HJ = mass_matrix(self.arm, q) @ _inv2(J)
+        D = bias(self.arm, q, qd, with_friction=False) - HJ @ jdot_qdot(self.arm, q, qd)
+        D = D + J.T @ np.array([0.0, self.load])  # modelled static share of the object's weight
+        E = tip(self.arm, q) - pd
+        Ed = J @ qd - vd
+        U = Ed + g.C * E
+        self.integral += (HJ @ U) * self.T
+        return D + HJ @ (ad - g.C * Ed) - g.ks * (HJ @ U) - g.kd * self.integral
+
+
+class MasterSlaveController:
+    """Baseline: arm a tracks the plan; arm b tracks arm a's measured gripper through the
+    constraint P_b = P_a − X_rd; each arm runs the single-arm compensation law."""
+
+    def __init__(self, arm_a: ArmModel, arm_b: ArmModel, mass_kg: float,
+                 gains: ControllerParams, period_s: float) -> None:  # fmt: skip
+        load = gains.ms_payload_share * mass_kg * GRAVITY_M_S2
+        self.master = _SingleArm(arm_a, load, gains, period_s)
+        self.slave = _SingleArm(arm_b, load, gains, period_s)
+
+    def __call__(self, qa, qb, qda, qdb, ref: Reference) -> np.ndarray:
+        Ma = self.master(qa, qda, ref.xo + 0.5 * ref.xr, ref.vo, ref.ao)
+        Pa = tip(self.master.arm, qa)
+        Va = jacobian(self.master.arm, qa) @ qda
+        Mb = self.slave(qb, qdb, Pa - ref.xr, Va, ref.ao)
+        return np.concatenate([Ma, Mb])

@@ -1,0 +1,229 @@
+"""Closed-loop simulation of the dual-arm carrying task: ``simulate(params) -> DualArmResult``.
+
+The controller runs at the sample period T (zero-order hold); its torques are clipped at the
+arms' limits and held while the true plant is integrated in ``substeps`` RK4 steps. An unstable or
+saturated run is a result (``stable`` False), never an exception.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .controller import (
+    CONTROLS,
+    ControllerParams,
+    CoupledController,
+    GainCheck,
+    MasterSlaveController,
+    Reference,
+    check_gains,
+    coupled_model,
+    estimated_arm,
+    operator_gain,
+)
+from .model import ArmModel, ArmParams, ik, jacobian, load_named_arm, mass_matrix, tip
+from .plant import ObjectParams, Plant
+from .task import TaskParams, reference
+
+ARM_A_SETS = ("corke", "akb")
+SUMMARY_KEYS = (
+    "control", "mass_kg", "stiffness_N_m", "max_rel_err_mm", "max_abs_err_mm",
+    "saturated_fraction", "max_abs_tau_Nm", "gains", "stable",
+)  # fmt: skip
+CSV_COLUMNS = (
+    "t_s", "xo_y_m", "xo_z_m", "xod_y_m", "xod_z_m", "abs_err_mm", "xr_y_m", "xr_z_m",
+    "rel_err_mm", "f_int_y_N", "f_int_z_N", "q_a2_rad", "q_a3_rad", "q_b2_rad", "q_b3_rad",
+    "tau_a2_Nm", "tau_a3_Nm", "tau_b2_Nm", "tau_b3_Nm", "sat_a2", "sat_a3", "sat_b2", "sat_b3",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class DualArmParams:
+    """Everything one run needs (SI units; defaults are the paper's §4 case 1)."""
+
+    mass_kg: float = 11.0
+    stiffness_N_m: float = 1.0e5  # K2 = K3
+    coupling_damping_N_s_m: float = 0.0
+    control: str = "coupled"
+    period_s: float = 0.005
+    substeps: int = 5  # RK4 steps per sample (1 ms at T = 5 ms; converged, see tests)
+    arm_a_set: str = "corke"
+    task: TaskParams = field(default_factory=TaskParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    stable_err_limit_mm: float = 10.0  # a run whose errors exceed this is not "stable"
+    stable_sat_fraction: float = 0.02  # ... nor one saturated in more than this share of samples
+
+    def __post_init__(self) -> None:
+        if self.control not in CONTROLS:
+            raise ValueError(f"control must be one of {', '.join(CONTROLS)}, got {self.control!r}")
+        if self.arm_a_set not in ARM_A_SETS:
+            raise ValueError(
+                f"arm a parameter set must be one of {ARM_A_SETS}, got {self.arm_a_set!r}"
+            )
+        if not (self.period_s > 0 and math.isfinite(self.period_s)) or self.period_s > 0.1:
+            raise ValueError(f"sample period must lie in (0, 0.1] s, got {self.period_s}")
+        if self.period_s * 2 > self.task.duration_s:
+            raise ValueError("sample period too long for the task duration")
+        if not 1 <= self.substeps <= 1000:
+            raise ValueError(f"substeps must lie in 1..1000, got {self.substeps}")
+        ObjectParams(self.mass_kg, (self.stiffness_N_m,) * 2, (self.coupling_damping_N_s_m,) * 2)
+
+    def with_(self, **kw: object) -> DualArmParams:
+        return dataclasses.replace(self, **kw)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class DualArmResult:
+    """Time series at the sample instants (N rows) and the SPEC §3 summary."""
+
+    params: DualArmParams
+    t: np.ndarray  # s
+    xo: np.ndarray  # (N, 2) absolute position X_o, m
+    xo_d: np.ndarray  # (N, 2) desired X_od, m
+    xr: np.ndarray  # (N, 2) relative position X_r, m
+    xr_d: np.ndarray  # (2,) desired X_rd, m
+    abs_err_mm: np.ndarray  # |X_o − X_od|
+    rel_err_mm: np.ndarray  # |X_r − X_rd|
+    f_int_N: np.ndarray  # (N, 2) internal force ½(f_a − f_b)
+    q: np.ndarray  # (N, 4) joint angles a2, a3, b2, b3 (paper sense), rad
+    tau_Nm: np.ndarray  # (N, 4) applied (clipped) torques held over [t_k, t_k + T)
+    saturated: np.ndarray  # (N, 4) bool: command at or beyond the limit
+    tau_limit_Nm: np.ndarray  # (4,)
+    gain_check: GainCheck
+    model_error_range: tuple[float, float]  # min/max of ‖Ĥ − H‖₂/‖H‖₂ along the plan
+    completed: bool  # False when the state blew up (non-finite) before the end
+    stable: bool
+    summary: dict[str, object]
+
+    def csv(self) -> str:
+        """The time series as CSV text with the header ``CSV_COLUMNS``."""
+        cols = [self.t, self.xo[:, 0], self.xo[:, 1], self.xo_d[:, 0], self.xo_d[:, 1],
+                self.abs_err_mm, self.xr[:, 0], self.xr[:, 1], self.rel_err_mm,
+                self.f_int_N[:, 0], self.f_int_N[:, 1], *self.q.T, *self.tau_Nm.T,
+                *self.saturated.T.astype(int)]  # fmt: skip
+        buf = io.StringIO()
+        buf.write(",".join(CSV_COLUMNS) + "\n")
+        np.savetxt(buf, np.column_stack(cols), delimiter=",", fmt="%.9g")
+        return buf.getvalue()
+
+
+def arms(params: DualArmParams) -> tuple[ArmParams, ArmParams]:
+    return load_named_arm(params.arm_a_set), load_named_arm("puma760")
+
+
+def plan_joint_path(
+    a: ArmModel, b: ArmModel, xo: np.ndarray, xr: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles of both arms along a planned X_o(t) by inverse kinematics (for γ1)."""
+    qa, qb = np.array(a.q_init), np.array(b.q_init)
+    out_a, out_b = np.empty((len(xo), 2)), np.empty((len(xo), 2))
+    for k, p in enumerate(xo):
+        qa, qb = ik(a, p + 0.5 * xr, qa), ik(b, p - 0.5 * xr, qb)
+        out_a[k], out_b[k] = qa, qb
+    return out_a, out_b
+
+
+def model_gains(params: DualArmParams, a: ArmModel, b: ArmModel, a_hat: ArmModel, b_hat: ArmModel,
+                xo_plan: np.ndarray, xr: np.ndarray) -> tuple[float, tuple[float, float]]:  # fmt: skip
+    """γ1 = max ‖Ĥ⁻¹H‖₂ and the range of ‖Ĥ − H‖₂/‖H‖₂ along the plan, in the coordinates the
+    selected controller uses (coupled: eq 2.8; master-slave: each arm's H J⁻¹)."""
+    qa_p, qb_p = plan_joint_path(a, b, xo_plan[::10], xr)
+    K, m = np.full(2, params.stiffness_N_m), params.mass_kg
+    gam, rel = 0.0, []
+    z = np.zeros(2)
+    for qa, qb in zip(qa_p, qb_p, strict=True):
+        if params.control == "coupled":
+            pairs = [(coupled_model(a_hat, b_hat, m, K, qa, qb, z, z, with_friction=False)[0],
+                      coupled_model(a, b, m, K, qa, qb, z, z, with_friction=False)[0])]  # fmt: skip
+        else:
+            pairs = [(mass_matrix(eh, q) @ np.linalg.inv(jacobian(eh, q)),
+                      mass_matrix(e, q) @ np.linalg.inv(jacobian(e, q)))
+                     for eh, e, q in ((a_hat, a, qa), (b_hat, b, qb))]  # fmt: skip
+        for Hh, H in pairs:
+            gam = max(gam, operator_gain(Hh, H))
+            rel.append(float(np.linalg.norm(Hh - H, 2) / np.linalg.norm(H, 2)))
+    return gam, (min(rel), max(rel))
+
+
+def simulate(params: DualArmParams) -> DualArmResult:
+    """Run the 2 s carrying task under the selected control; see ``DualArmResult``."""
+    pa, pb = arms(params)
+    a, b = ArmModel.from_params(pa), ArmModel.from_params(pb)
+    cp = params.controller
+    a_hat, b_hat = estimated_arm(pa, cp.model_error), estimated_arm(pb, cp.model_error)
+    K = np.full(2, params.stiffness_N_m)
+    obj = ObjectParams(
+        params.mass_kg, (params.stiffness_N_m,) * 2, (params.coupling_damping_N_s_m,) * 2
+    )
+    plant = Plant(a, b, obj)
+    T, n_sub = params.period_s, params.substeps
+    n = round(params.task.duration_s / T) + 1
+    t = np.arange(n) * T
+    x = plant.initial_state()
+    pa0, pb0 = tip(a, x[0:2]), tip(b, x[2:4])
+    xr_d = pa0 - pb0  # bar attitude constant: keep the initial relative position
+    xo_d, vo_d, ao_d = reference(params.task, 0.5 * (pa0 + pb0), t)
+    if params.control == "coupled":
+        ctrl = CoupledController(a_hat, b_hat, params.mass_kg, K, cp, T)
+    else:
+        ctrl = MasterSlaveController(a_hat, b_hat, params.mass_kg, cp, T)
+    gamma1, err_range = model_gains(params, a, b, a_hat, b_hat, xo_d, xr_d)
+    gains = check_gains(cp.ks, cp.kd, cp.C, gamma1)
+    lim = np.array([*a.tau_limit, *b.tau_limit])
+
+    xo, xr, f_int = np.full((n, 2), np.nan), np.full((n, 2), np.nan), np.full((n, 2), np.nan)
+    q, tau = np.full((n, 4), np.nan), np.full((n, 4), np.nan)
+    sat = np.zeros((n, 4), bool)
+    q_prev = x[0:4].copy()
+    completed = True
+    for k in range(n):
+        qk = x[0:4]
+        qd = x[6:10] if cp.velocity == "measured" or k == 0 else (qk - q_prev) / T
+        q_prev = qk.copy()
+        P_a, P_b = tip(a, qk[0:2]), tip(b, qk[2:4])
+        xo[k], xr[k], q[k] = 0.5 * (P_a + P_b), P_a - P_b, qk
+        fa, fb = plant.gripper_forces(x)
+        f_int[k] = 0.5 * (fa - fb)  # eq 2.2
+        ref = Reference(xo_d[k], vo_d[k], ao_d[k], xr_d)
+        cmd = ctrl(qk[0:2], qk[2:4], qd[0:2], qd[2:4], ref)
+        sat[k] = np.abs(cmd) >= lim
+        tau[k] = np.clip(cmd, -lim, lim)
+        if k + 1 < n:
+            x = plant.advance(x, tau[k], T, n_sub)
+            if not np.all(np.isfinite(x)) or np.max(np.abs(x[0:4])) > 1e3:
+                completed = False
+                break
+
+    abs_err = np.linalg.norm(xo - xo_d, axis=1) * 1e3
+    rel_err = np.linalg.norm(xr - xr_d, axis=1) * 1e3
+    done = np.isfinite(abs_err)
+    max_abs, max_rel = float(np.max(abs_err[done])), float(np.max(rel_err[done]))
+    sat_frac = float(np.mean(np.any(sat, axis=1)[done]))  # over the simulated samples
+    stable = bool(
+        completed
+        and max_abs <= params.stable_err_limit_mm
+        and max_rel <= params.stable_err_limit_mm
+        and sat_frac <= params.stable_sat_fraction
+    )
+    summary: dict[str, object] = {
+        "control": params.control,
+        "mass_kg": params.mass_kg,
+        "stiffness_N_m": params.stiffness_N_m,
+        "max_rel_err_mm": max_rel,
+        "max_abs_err_mm": max_abs,
+        "saturated_fraction": sat_frac,
+        "max_abs_tau_Nm": [float(v) for v in np.nanmax(np.abs(tau), axis=0)],
+        "gains": gains.as_dict(),
+        "stable": stable,
+    }
+    return DualArmResult(
+        params=params, t=t, xo=xo, xo_d=xo_d, xr=xr, xr_d=xr_d, abs_err_mm=abs_err,
+        rel_err_mm=rel_err, f_int_N=f_int, q=q, tau_Nm=tau, saturated=sat, tau_limit_Nm=lim,
+        gain_check=gains, model_error_range=err_range, completed=completed, stable=stable,
+        summary=summary,
+    )  # fmt: skip

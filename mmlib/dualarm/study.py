@@ -1,0 +1,78 @@
+"""The paper's Fig. 4 study: relative error of coupled vs master-slave control over a grid of object
+masses and coupling stiffnesses, run in parallel on a process pool."""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controller import CONTROLS
+from .simulate import DualArmParams, simulate
+
+DEFAULT_MASSES_KG = (2.0, 5.0, 8.0, 11.0, 14.0)
+DEFAULT_STIFFNESSES_N_M = (2.0e4, 4.0e4, 6.0e4, 8.0e4, 1.0e5)
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """Summaries on the grid; arrays indexed [control, mass, stiffness]."""
+
+    masses_kg: np.ndarray
+    stiffnesses_N_m: np.ndarray
+    controls: tuple[str, ...]
+    max_rel_err_mm: np.ndarray
+    max_abs_err_mm: np.ndarray
+    max_int_force_N: np.ndarray
+    stable: np.ndarray
+    summaries: tuple[dict[str, object], ...]
+
+    def ratio(self, what: str = "max_rel_err_mm") -> np.ndarray:
+        """master-slave / coupled for ``what`` (> 1: coupled better), [mass, stiffness]."""
+        v = getattr(self, what)
+        return v[self.controls.index("master-slave")] / v[self.controls.index("coupled")]
+
+
+def _run(p: DualArmParams) -> tuple[dict[str, object], float]:
+    r = simulate(p)
+    return r.summary, float(np.nanmax(np.linalg.norm(r.f_int_N, axis=1)))
+
+
+def run_grid(
+    base: DualArmParams | None = None,
+    masses_kg: tuple[float, ...] = DEFAULT_MASSES_KG,
+    stiffnesses_N_m: tuple[float, ...] = DEFAULT_STIFFNESSES_N_M,
+    *,
+    controls: tuple[str, ...] = CONTROLS,
+    workers: int | None = None,
+) -> StudyResult:
+    """Simulate every (control, mass, stiffness) of the grid; ``workers`` processes (default: all
+    cores, at most 2 per the project's machine; 1 runs in this process)."""
+    base = base or DualArmParams()
+    if not masses_kg or not stiffnesses_N_m:
+        raise ValueError("the grid needs at least one mass and one stiffness")
+    jobs = [
+        base.with_(control=c, mass_kg=float(m), stiffness_N_m=float(k))
+        for c in controls for m in masses_kg for k in stiffnesses_N_m
+    ]  # fmt: skip
+    workers = workers or min(2, os.cpu_count() or 1)
+    if workers == 1:
+        out = [_run(j) for j in jobs]
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as ex:
+            out = list(ex.map(_run, jobs, chunksize=max(1, len(jobs) // (4 * workers))))
+    shape = (len(controls), len(masses_kg), len(stiffnesses_N_m))
+    summaries = tuple(s for s, _ in out)
+
+    def grid(key: str) -> np.ndarray:
+        return np.array([s[key] for s in summaries], dtype=float).reshape(shape)
+
+    return StudyResult(
+        masses_kg=np.asarray(masses_kg, float), stiffnesses_N_m=np.asarray(stiffnesses_N_m, float),
+        controls=tuple(controls), max_rel_err_mm=grid("max_rel_err_mm"),
+        max_abs_err_mm=grid("max_abs_err_mm"),
+        max_int_force_N=np.array([f for _, f in out]).reshape(shape),
+        stable=grid("stable").astype(bool), summaries=summaries,
+    )  # fmt: skip

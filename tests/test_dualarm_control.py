@@ -1,0 +1,76 @@
+"""Coupled model (eq 2.8), the theorem's gain bounds and the controllers' building blocks."""
+
+import numpy as np
+import pytest
+
+from mmlib.dualarm.controller import (
+    ControllerParams,
+    check_gains,
+    coupled_model,
+    estimated_arm,
+    operator_gain,
+)
+from mmlib.dualarm.model import (
+    GRAVITY_M_S2,
+    ArmModel,
+    bias,
+    jacobian,
+    jdot_qdot,
+    load_named_arm,
+    mass_matrix,
+    tip,
+)
+
+
+def test_gain_bounds_condition_ii():
+    g = check_gains(110.0, 2000.0, 30.0, 1.5)
+    assert g.meets_bounds
+    assert g.ks_min == pytest.approx(1.5 * (1 + 2**0.5))
+    assert g.kd_min == pytest.approx(165.0) and g.kd_max == pytest.approx(110**2 / (1 + 2**0.5))
+    assert not check_gains(3.0, 5.0, 30.0, 1.5).meets_bounds  # ks too small
+    assert not check_gains(110.0, 100.0, 30.0, 1.5).meets_bounds  # kd below γ1 ks
+    assert not check_gains(110.0, 6000.0, 30.0, 1.5).meets_bounds  # kd above ks²/(1+√2)
+
+
+def test_controller_params_validation():
+    with pytest.raises(ValueError, match="model error"):
+        ControllerParams(model_error=1.5)
+    with pytest.raises(ValueError, match="velocity"):
+        ControllerParams(velocity="psychic")
+    with pytest.raises(ValueError, match="positive"):
+        ControllerParams(ks=-1.0)
+
+
+def test_coupled_model_reproduces_per_arm_dynamics():
+    """M = H Ẍ + D (eqs 2.7-2.8) equals the arms' own dynamics (2.3) with f_a, f_b from (2.6)."""
+    a = ArmModel.from_params(load_named_arm("corke"))
+    b = ArmModel.from_params(load_named_arm("puma760"))
+    qa = np.array(a.q_init) + np.array([0.02, -0.03])
+    qb = np.array(b.q_init) + np.array([-0.01, 0.02])
+    qda, qdb = np.array([0.1, -0.2]), np.array([0.05, 0.15])
+    m, K = 11.0, np.array([1e5, 1e5])
+    H, D = coupled_model(a, b, m, K, qa, qb, qda, qdb, with_friction=True)
+    Xdd = np.array([0.01, -0.02, 0.3, -0.1])  # [Ẍr; Ẍo]
+    M = H @ Xdd + D
+    Ja, Jb = jacobian(a, qa), jacobian(b, qb)
+    Pdd_a, Pdd_b = Xdd[2:] + 0.5 * Xdd[:2], Xdd[2:] - 0.5 * Xdd[:2]  # eq 2.5
+    qdd_a = np.linalg.solve(Ja, Pdd_a - jdot_qdot(a, qa, qda))
+    qdd_b = np.linalg.solve(Jb, Pdd_b - jdot_qdot(b, qb, qdb))
+    h = 0.5 * K * (tip(a, qa) - tip(b, qb))
+    fo = m * Xdd[2:] + np.array([0.0, m * GRAVITY_M_S2])  # H_o Ẍ_o + D_o (eq 2.4)
+    fa, fb = 0.5 * fo + h, 0.5 * fo - h  # eq 2.6
+    Ma = mass_matrix(a, qa) @ qdd_a + bias(a, qa, qda) + Ja.T @ fa  # eq 2.3
+    Mb = mass_matrix(b, qb) @ qdd_b + bias(b, qb, qdb) + Jb.T @ fb
+    assert pytest.approx(np.concatenate([Ma, Mb]), rel=1e-9, abs=1e-9) == M
+
+
+@pytest.mark.parametrize("e", [0.2, 0.3, 0.4])
+def test_estimated_model_error_is_as_configured(e):
+    p = load_named_arm("corke")
+    true, est = ArmModel.from_params(p), estimated_arm(p, e)
+    q = np.array(true.q_init)
+    H, Hh = mass_matrix(true, q), mass_matrix(est, q)
+    assert np.linalg.norm(Hh - H, 2) / np.linalg.norm(H, 2) == pytest.approx(e, rel=1e-9)
+    assert operator_gain(Hh, H) == pytest.approx(1.0 / (1.0 - e), rel=1e-9)
+    qd = np.array([0.3, -0.2])
+    assert not np.allclose(bias(est, q, qd, with_friction=False), bias(true, q, qd))  # D̂ ≠ D
