@@ -219,8 +219,13 @@ def _times(S: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(dt)])
 
 
-def _forward(pd: PathDynamics, x0: float, x_top: np.ndarray) -> tuple[np.ndarray, int]:
-    """Largest admissible S̈ from x0 (eq 22); returns the pass and the index where it failed (-1)."""
+def _forward(
+    pd: PathDynamics, x0: float, x_top: np.ndarray, level: float | None = None
+) -> tuple[np.ndarray, int]:
+    """Largest admissible S̈ from x0 (eq 22); returns the pass and the index where it failed (-1).
+
+    ``level``: a constant x_top at or under the eq-17 bound, where the pass may stop early.
+    """
     n = pd.n
     xs = np.full(n + 1, np.nan)
     xs[0] = x0
@@ -236,11 +241,16 @@ def _forward(pd: PathDynamics, x0: float, x_top: np.ndarray) -> tuple[np.ndarray
             return xs, j
         x = max(x + h2 * max(u, lo), 0.0)
         xs[j] = x
+        if level is not None and x >= level:
+            xs[j:] = level  # at the level S̈ = 0 is admissible everywhere (eq 17): stay there
+            break
     return xs, -1
 
 
-def _backward(pd: PathDynamics, xn: float, x_top: np.ndarray) -> tuple[np.ndarray, int]:
-    """Smallest admissible S̈ back from xn (eq 23); S decreases."""
+def _backward(
+    pd: PathDynamics, xn: float, x_top: np.ndarray, level: float | None = None
+) -> tuple[np.ndarray, int]:
+    """Smallest admissible S̈ back from xn (eq 23); S decreases. ``level`` as in _forward."""
     n = pd.n
     xs = np.full(n + 1, np.nan)
     xs[n] = xn
@@ -256,6 +266,9 @@ def _backward(pd: PathDynamics, xn: float, x_top: np.ndarray) -> tuple[np.ndarra
             return xs, j
         x = max(x - h2 * min(u, hi), 0.0)
         xs[j] = x
+        if level is not None and x >= level:
+            xs[: j + 1] = level
+            break
     return xs, -1
 
 
@@ -284,8 +297,8 @@ def plan_paper(
         k = int(np.argmin(x_lim))
         return fail(f"torque limits allow no constant speed at S = {pd.S[k] * 1e3:.1f} mm")
     top = np.full(pd.n + 1, x_const)
-    xf, kf = _forward(pd, v0**2, top)
-    xb, kb = _backward(pd, vn**2, top)
+    xf, kf = _forward(pd, v0**2, top, x_const)
+    xb, kb = _backward(pd, vn**2, top, x_const)
     if kf >= 0 or kb >= 0:
         k = kf if kf >= 0 else kb
         return fail(f"no admissible acceleration at S = {pd.S[k] * 1e3:.1f} mm", xf, xb)

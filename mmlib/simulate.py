@@ -9,6 +9,7 @@ Micro: each galvo axis is the linear servo a θ̈ + b θ̇ + k θ = g k u (deg, 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -65,38 +66,40 @@ class SimResult:
 
 
 # --- macro -------------------------------------------------------------------------------------
-def _rk4_macro(mp: MacroParams, th, w, tau, h: float, n: int, out: list) -> tuple:
-    """n RK4 steps of M θ̈ + c = τ with constant τ; appends (θ1, θ2, ω1, ω2) at each step end."""
+def _rk4_stepper(mp: MacroParams, h: float, n: int):
+    """A function doing n RK4 steps of M θ̈ + c = τ with constant τ (scalar math: this is the
+    simulation's hot loop), appending (θ1, θ2, ω1, ω2) at each step end to ``out``."""
     D11, D12, D22 = mp.D11_kgm2, mp.D12_kgm2, mp.D22_kgm2
-    t1, t2 = tau
     det0 = D11 * D22
+    hh, h6 = 0.5 * h, h / 6.0
+    cos, sin = math.cos, math.sin
 
-    def acc(a1: float, a2: float, v1: float, v2: float) -> tuple[float, float]:
+    def acc(a1, a2, v1, v2, t1, t2):
         d = a1 - a2
-        c, s = math.cos(d), math.sin(d)
-        m12 = D12 * c
-        r1 = t1 - D12 * s * v2 * v2
-        r2 = t2 + D12 * s * v1 * v1
+        m12 = D12 * cos(d)
+        s = D12 * sin(d)
+        r1 = t1 - s * v2 * v2
+        r2 = t2 + s * v1 * v1
         inv = 1.0 / (det0 - m12 * m12)
         return (D22 * r1 - m12 * r2) * inv, (D11 * r2 - m12 * r1) * inv
 
-    x1, x2 = th
-    v1, v2 = w
-    hh = 0.5 * h
-    for _ in range(n):
-        k1a, k1b = acc(x1, x2, v1, v2)
-        k2a, k2b = acc(x1 + hh * v1, x2 + hh * v2, v1 + hh * k1a, v2 + hh * k1b)
-        p1, p2 = v1 + hh * k1a, v2 + hh * k1b
-        k3a, k3b = acc(x1 + hh * p1, x2 + hh * p2, v1 + hh * k2a, v2 + hh * k2b)
-        q1, q2 = v1 + hh * k2a, v2 + hh * k2b
-        r1, r2 = v1 + h * k3a, v2 + h * k3b
-        k4a, k4b = acc(x1 + h * q1, x2 + h * q2, r1, r2)
-        x1 += h / 6.0 * (v1 + 2 * p1 + 2 * q1 + r1)
-        x2 += h / 6.0 * (v2 + 2 * p2 + 2 * q2 + r2)
-        v1 += h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a)
-        v2 += h / 6.0 * (k1b + 2 * k2b + 2 * k3b + k4b)
-        out.append((x1, x2, v1, v2))
-    return (x1, x2), (v1, v2)
+    def step(x1, x2, v1, v2, t1, t2, out):
+        for _ in range(n):
+            k1a, k1b = acc(x1, x2, v1, v2, t1, t2)
+            p1, p2 = v1 + hh * k1a, v2 + hh * k1b
+            k2a, k2b = acc(x1 + hh * v1, x2 + hh * v2, p1, p2, t1, t2)
+            q1, q2 = v1 + hh * k2a, v2 + hh * k2b
+            k3a, k3b = acc(x1 + hh * p1, x2 + hh * p2, q1, q2, t1, t2)
+            r1, r2 = v1 + h * k3a, v2 + h * k3b
+            k4a, k4b = acc(x1 + h * q1, x2 + h * q2, r1, r2, t1, t2)
+            x1 += h6 * (v1 + 2 * p1 + 2 * q1 + r1)
+            x2 += h6 * (v2 + 2 * p2 + 2 * q2 + r2)
+            v1 += h6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+            v2 += h6 * (k1b + 2 * k2b + 2 * k3b + k4b)
+            out.append((x1, x2, v1, v2))
+        return x1, x2, v1, v2
+
+    return step
 
 
 @dataclass(frozen=True)
@@ -143,6 +146,7 @@ def simulate_macro(
     lim1, lim2 = mp.tau_limit_Nm
     lsb = 2.0 * math.pi / 2**mp.encoder_bits if quantize else 0.0
     n = max(1, int(substeps))
+    step = _rk4_stepper(mp, T / n, n)
     th, w = tuple(th_d[0]), tuple(w_d[0])
     states = [(*th, *w)]
     meas: list[tuple[float, float]] = []
@@ -176,7 +180,8 @@ def simulate_macro(
         c1, c2 = min(max(t1, -lim1), lim1), min(max(t2, -lim2), lim2)
         sat += (c1 != t1) or (c2 != t2)
         taus.append((c1, c2))
-        th, w = _rk4_macro(mp, th, w, (c1, c2), T / n, n, states)
+        x1, x2, v1, v2 = step(th[0], th[1], w[0], w[1], c1, c2, states)
+        th, w = (x1, x2), (v1, v2)
     sub = np.array(states)
     sub_t = np.arange(K * n + 1) * (T / n)
     return MacroRun(
@@ -203,6 +208,7 @@ def hermite(t: np.ndarray, tk: np.ndarray, y: np.ndarray, dy: np.ndarray) -> np.
 
 
 # --- micro -------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=16)
 def galvo_filter(up: MicroParams) -> tuple[np.ndarray, np.ndarray]:
     """ZOH discretisation of θ/u = g k / (a s² + b s + k) at the micro period (exact)."""
     num = [up.input_coeff]
