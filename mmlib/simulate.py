@@ -129,8 +129,12 @@ def simulate_macro(
     quantize: bool = True,
     substeps: int = 2,
     average_ff: bool = True,
+    plant: MacroParams | None = None,
 ) -> MacroRun:
-    """PD + feedforward (eq 24) at the macro period on the rigid plant; the arm starts on the plan."""
+    """PD + feedforward (eq 24) at the macro period on the rigid plant; the arm starts on the plan.
+
+    ``plant``: the true arm when it differs from the model the plan and the controller use.
+    """
     mp = robot.macro
     T, os_ = mp.period_s, robot.oversample
     rows = np.arange(0, len(traj.t), os_)
@@ -146,7 +150,7 @@ def simulate_macro(
     lim1, lim2 = mp.tau_limit_Nm
     lsb = 2.0 * math.pi / 2**mp.encoder_bits if quantize else 0.0
     n = max(1, int(substeps))
-    step = _rk4_stepper(mp, T / n, n)
+    step = _rk4_stepper(plant or mp, T / n, n)
     th, w = tuple(th_d[0]), tuple(w_d[0])
     states = [(*th, *w)]
     meas: list[tuple[float, float]] = []
@@ -311,19 +315,24 @@ def simulate(
     robot: RobotParams,
     options: SimOptions | None = None,
     target_at: TargetFn | None = None,
+    plant: RobotParams | None = None,
 ) -> SimResult:
     """Simulate the plan in closed loop; see the module docstring.
 
     ``target_at(s)`` is the contour P(s) (``Contour.at``): the micro uses it between samples.
+    ``plant``: the true robot when its dynamics differ from the model ``robot`` (Monte Carlo);
+    the plan, the controller and the galvo feedforward keep using ``robot``.
     """
     opt = options or SimOptions()
     mp, up = robot.macro, robot.micro
+    true = plant or robot
     run = simulate_macro(
         traj,
         robot,
         quantize=opt.encoder_quantization,
         substeps=opt.substeps,
         average_ff=opt.average_ff,
+        plant=true.macro,
     )
     t = traj.t
     theta = hermite(t, run.sub_t, run.sub_theta, run.sub_omega)
@@ -335,15 +344,14 @@ def simulate(
             u = _micro_commands_interp(traj, run, robot, target_at)
         else:
             u = _micro_commands_feedforward(traj, run, robot, target_at)
-        # the mirrors cannot be commanded past their mechanical range
-        umax_mirror = up.mirror_limit_deg / up.gain_deg_per_V
-        u = np.clip(u, -umax_mirror * 1.02, umax_mirror * 1.02)
         u_sat = 0.0
         if opt.voltage_limit:
             sat = np.abs(u) >= up.voltage_limit_V
             u_sat = float(np.mean(np.any(sat, axis=1)))
             u = np.clip(u, -up.voltage_limit_V, up.voltage_limit_V)
-        theta_m = _galvo_response(u, up)
+        # the mirrors stop at their mechanical range
+        lim = true.micro.mirror_limit_deg
+        theta_m = np.clip(_galvo_response(u, true.micro), -lim, lim)
     else:
         u = np.zeros((len(t), 2))
         theta_m = np.zeros((len(t), 2))
