@@ -116,6 +116,7 @@ class DesignerTab:
         self._closed = False
         self._draw_points: list[tuple[float, float]] = []
         self._knot_handles: list[Any] = []
+        self._knot_dots: list[Any] = []
         self._drag_last = 0.0
         data = DEFAULT_CONTOUR.read_bytes()
         contour, _, _, _ = load_source(data, DEFAULT_CONTOUR.name, None, robot)
@@ -443,6 +444,7 @@ class DesignerTab:
         for h in self._knot_handles:
             h.remove()
         self._knot_handles = []
+        self._knot_dots = []
         with contextlib.suppress(Exception):
             sc.remove_by_name("/knots")
         ks = self._knots()
@@ -457,17 +459,18 @@ class DesignerTab:
         with self.client.atomic():
             for i, (x, y) in enumerate(pts):
                 interior = 0 < i < len(ks) - 1
-                sc.add_icosphere(
+                dot = sc.add_icosphere(
                     f"/knots/dot{i}",
                     radius=0.007 if interior else 0.009,
                     color=(20, 160, 60) if interior else (120, 120, 120),
                     position=(float(x), float(y), 0.0),
                 )
+                self._knot_dots.append(dot)
                 if not interior:
                     continue
                 h = sc.add_transform_controls(
                     f"/knots/k{i}",
-                    scale=0.09,
+                    scale=0.06,
                     active_axes=(True, True, False),
                     disable_rotations=True,
                     disable_sliders=False,
@@ -486,13 +489,8 @@ class DesignerTab:
         with self.client.atomic():
             for i, (x, y) in enumerate(pts):
                 p = (float(x), float(y), 0.0)
-                with contextlib.suppress(Exception):
-                    self.client.scene.add_icosphere(
-                        f"/knots/dot{i}",
-                        radius=0.007 if 0 < i < len(ks) - 1 else 0.009,
-                        color=(20, 160, 60) if 0 < i < len(ks) - 1 else (120, 120, 120),
-                        position=p,
-                    )
+                if i < len(self._knot_dots):
+                    self._knot_dots[i].position = p
                 if 0 < i < len(ks) - 1:
                     self._knot_handles[i - 1].position = p
 
@@ -512,12 +510,8 @@ class DesignerTab:
                 s_new = float(new[i])
                 self._set_state(self.state.with_knots(new))
                 x, y = self.state.contour.at(np.asarray(s_new))
-                self.client.scene.add_icosphere(
-                    f"/knots/dot{i}",
-                    radius=0.007,
-                    color=(20, 160, 60),
-                    position=(float(x), float(y), 0.0),
-                )
+                if i < len(self._knot_dots):
+                    self._knot_dots[i].position = (float(x), float(y), 0.0)
                 if event.phase == "end":  # snap the gizmo back onto the contour
                     h.position = (float(x), float(y), 0.0)
                 with self._sync():
@@ -736,6 +730,8 @@ class DesignerTab:
         return (
             f'<div id="mm-status" data-gen="{gen}" data-status="{html.escape(status)}" '
             f'data-busy="{int(busy)}" data-max-err-mm="{err}" '
+            f'data-length-m="{"" if summary is None else summary.get("path_length_m")}" '
+            f'data-n-knots="{"" if summary is None else summary.get("n_knots")}" '
             f'style="font-size:0.85em;padding:2px 8px">{html.escape(text)}'
             f"{'<br><small>' + html.escape(note) + '</small>' if note else ''}</div>"
         )

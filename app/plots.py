@@ -12,7 +12,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-MAX_POINTS = 2000
+MAX_POINTS = 1200
 X_LINEAR = {"x": {"time": False}}
 
 

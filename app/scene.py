@@ -152,7 +152,7 @@ class SceneView:
         if sim is None:
             return
         n = len(sim.t)
-        step = max(1, n // 3000)
+        step = max(1, n // 1000)
         pts = sim.spot[::step]
         err = sim.err[::step] * 1e3
         seg = _polyline_segments(pts, z=0.001)

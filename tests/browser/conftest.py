@@ -1,0 +1,39 @@
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from .harness import chromium, designer
+
+pytestmark = pytest.mark.browser
+
+
+def pytest_collection_modifyitems(items):
+    for it in items:
+        if "tests/browser" in str(it.fspath):
+            it.add_marker(pytest.mark.browser)
+
+
+@pytest.fixture(scope="module")
+def server():
+    with designer() as d:
+        yield d
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if shutil.which("chromium") is None:
+        pytest.skip("chromium is not installed")
+    with chromium() as b:
+        yield b
+
+
+@pytest.fixture(scope="module")
+def page(server, browser):
+    """One tab shared by the module's tests (each waits for a generation newer than its start)."""
+    from .harness import open_tab
+
+    p = open_tab(browser, server.port)
+    yield p
+    p.close()

@@ -1,0 +1,215 @@
+"""End-to-end tests of the designer in headless Chromium (Debian's chromium + Playwright)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from .harness import plot_pixels, set_number, status, wait_result
+
+pytestmark = pytest.mark.browser
+
+TRAJ_COLUMNS = [
+    "t_s",
+    "s_m",
+    "S_m",
+    "x_spot_m",
+    "y_spot_m",
+    "x_macro_m",
+    "y_macro_m",
+    "theta_M1_rad",
+    "theta_M2_rad",
+    "omega_M1_rad_s",
+    "omega_M2_rad_s",
+    "alpha_M1_rad_s2",
+    "alpha_M2_rad_s2",
+    "tau_M1_Nm",
+    "tau_M2_Nm",
+    "x_micro_m",
+    "y_micro_m",
+    "theta_m1_deg",
+    "theta_m2_deg",
+]
+SIM_COLUMNS = [
+    "t_s",
+    "x_spot_m",
+    "y_spot_m",
+    "x_target_m",
+    "y_target_m",
+    "err_m",
+    "theta_M1_rad",
+    "theta_M2_rad",
+    "tau_M1_Nm",
+    "tau_M2_Nm",
+    "theta_m1_deg",
+    "theta_m2_deg",
+    "u_m1_V",
+    "u_m2_V",
+]
+SQUARE_CSV = b"x_mm,y_mm\n800,-150\n1000,-150\n1000,50\n800,50\n800,-150\n"
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def read_csv(path: str) -> tuple[list[str], np.ndarray]:
+    text = Path(path).read_text()
+    rows = list(csv.reader(io.StringIO(text)))
+    header = [h.strip() for h in rows[0]]
+    return header, np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
+
+
+def download(page, button: str):
+    with page.expect_download(timeout=60_000) as d:
+        page.get_by_role("button", name=button).click()
+    return d.value
+
+
+def test_opens_with_default_result(page):
+    st = status(page)
+    assert st["status"] == "ok"
+    assert float(st["nKnots"]) > 2  # auto-placed knots
+    assert abs(float(st["lengthM"]) - 0.730868) < 1e-5  # the reference contour
+    assert float(st["maxErrMm"]) < 1.0  # split: well under the unsplit ~6 mm
+    assert page.locator(".uplot").count() == 4
+    assert page.get_by_role("button", name="Upload contour").count() == 1
+    assert page.get_by_role("button", name="Export trajectory CSV").count() == 1
+    assert "unsplit max error" in page.inner_text("body")
+
+
+def test_moving_a_knot_updates_the_plots(page):
+    before = status(page)
+    pixels = plot_pixels(page, 3)  # micro offsets: they follow P − P_M, so any knot move shows
+    inp = page.get_by_label("Knot s (mm)", exact=True)
+    s0 = float(inp.input_value())
+    set_number(page, "Knot s (mm)", round(s0 + 20.0, 3))
+    after = wait_result(page, int(before["gen"]))
+    assert after["status"] in ("ok", "field")
+    assert after["maxErrMm"] != before["maxErrMm"]
+    page.wait_for_function(
+        "([i, old]) => document.querySelectorAll('.uplot canvas')[i].toDataURL() !== old",
+        arg=[3, pixels],
+        timeout=10_000,
+    )
+    assert abs(float(inp.input_value()) - (s0 + 20.0)) < 1e-6
+
+
+def test_uploading_a_csv_contour_changes_the_result(page):
+    before = status(page)
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "square.csv", "mimeType": "text/csv", "buffer": SQUARE_CSV}]
+    )
+    after = wait_result(page, int(before["gen"]))
+    assert abs(float(after["lengthM"]) - 0.8) < 1e-9  # 4 × 200 mm, closed
+    assert after["status"] in ("ok", "field")
+    assert after["maxErrMm"] != before["maxErrMm"]
+
+
+def test_export_trajectory_csv_columns_and_values(page):
+    st = status(page)
+    d = download(page, "Export trajectory CSV")
+    assert d.suggested_filename == "trajectory.csv"
+    header, a = read_csv(d.path())
+    assert header == TRAJ_COLUMNS
+    col = {k: a[:, i] for i, k in enumerate(header)}
+    dt = np.diff(col["t_s"])
+    assert col["t_s"][0] == 0.0 and np.allclose(dt, 1e-4, rtol=1e-6)  # one row per micro period
+    assert np.all(np.diff(col["s_m"]) >= -1e-12)
+    assert col["s_m"][-1] == pytest.approx(float(st["lengthM"]), abs=1e-6)
+    # the spot starts and ends at the reference contour's ends (750, -200) and (780, -20) mm
+    assert (col["x_spot_m"][0], col["y_spot_m"][0]) == pytest.approx((0.75, -0.2), abs=1e-9)
+    assert (col["x_spot_m"][-1], col["y_spot_m"][-1]) == pytest.approx((0.78, -0.02), abs=1e-6)
+    # spot = macro tip + micro offset rotated by θM2 (SPEC §1.5)
+    c, s = np.cos(col["theta_M2_rad"]), np.sin(col["theta_M2_rad"])
+    xs = col["x_macro_m"] + c * col["x_micro_m"] - s * col["y_micro_m"]
+    ys = col["y_macro_m"] + s * col["x_micro_m"] + c * col["y_micro_m"]
+    assert np.max(np.hypot(xs - col["x_spot_m"], ys - col["y_spot_m"])) < 1e-6
+    assert np.all(np.isfinite(a))
+    d2 = download(page, "Export simulation CSV")
+    header2, b = read_csv(d2.path())
+    assert header2 == SIM_COLUMNS
+    assert np.max(b[:, header2.index("err_m")]) * 1e3 == pytest.approx(
+        float(st["maxErrMm"]), rel=1e-3
+    )
+
+
+def test_export_waits_for_a_running_computation(page):
+    before = status(page)
+    inp = page.get_by_label("Knot s (mm)", exact=True)
+    s_new = round(float(inp.input_value()) + 10.0, 3)
+    set_number(page, "Knot s (mm)", s_new)
+    d = download(page, "Export trajectory CSV")  # clicked while the job may still run
+    after = wait_result(page, int(before["gen"]))
+    header, a = read_csv(d.path())
+    assert a[-1, header.index("s_m")] == pytest.approx(float(after["lengthM"]), abs=1e-6)
+    # the export belongs to the new design: save it and compare the knot it holds
+    d2 = download(page, "Save design")
+    design = json.loads(Path(d2.path()).read_text())
+    assert s_new * 1e-3 in [pytest.approx(v, abs=1e-9) for v in design["knots_s_m"]]
+
+
+def test_save_and_load_design(page):
+    d = download(page, "Save design")
+    saved = json.loads(Path(d.path()).read_text())
+    assert saved["format"] == "mmdesigner-design"
+    before = status(page)
+    page.get_by_role("button", name="Add knot").click()
+    mid = wait_result(page, int(before["gen"]))
+    assert int(mid["nKnots"]) == int(before["nKnots"]) + 1
+    page.locator("input[type=file]").nth(1).set_input_files(
+        files=[
+            {"name": "d.json", "mimeType": "application/json", "buffer": json.dumps(saved).encode()}
+        ]
+    )
+    back = wait_result(page, int(mid["gen"]))
+    assert back["nKnots"] == before["nKnots"]
+    assert back["maxErrMm"] == before["maxErrMm"]
+
+
+def test_two_tabs_do_not_interfere(server, browser):
+    from .harness import open_tab
+
+    a = open_tab(browser, server.port)
+    b = open_tab(browser, server.port)
+    try:
+        sa, sb = status(a), status(b)
+        b.locator("input[type=file]").first.set_input_files(
+            files=[{"name": "square.csv", "mimeType": "text/csv", "buffer": SQUARE_CSV}]
+        )
+        sb2 = wait_result(b, int(sb["gen"]))
+        assert abs(float(sb2["lengthM"]) - 0.8) < 1e-9
+        set_number(
+            a,
+            "Knot s (mm)",
+            round(float(a.get_by_label("Knot s (mm)", exact=True).input_value()) + 5, 3),
+        )
+        sa2 = wait_result(a, int(sa["gen"]))
+        assert abs(float(sa2["lengthM"]) - 0.730868) < 1e-5  # A kept its contour
+        assert status(b) == sb2  # B saw nothing of A's change
+        assert status(a)["gen"] == sa2["gen"]
+    finally:
+        a.close()
+        b.close()
+
+
+def test_readme_screenshot(server, browser, tmp_path):
+    """Takes the README's screenshot; written to docs/figures when MMDESIGNER_SCREENSHOT=1."""
+    from .harness import open_tab
+
+    page = open_tab(browser, server.port, 1600, 1000)
+    page.get_by_role("button", name="Play").click()
+    page.wait_for_timeout(2500)  # a picture, not a check: let the arm move along P
+    page.get_by_role("button", name="Pause").click()
+    out = tmp_path / "designer.png"
+    page.screenshot(path=str(out))
+    page.close()
+    assert out.stat().st_size > 10_000
+    if os.environ.get("MMDESIGNER_SCREENSHOT") == "1":
+        dest = ROOT / "docs" / "figures" / "designer.png"
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(out, dest)

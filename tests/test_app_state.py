@@ -1,0 +1,83 @@
+"""Unit tests of the designer's per-tab state (no browser, no viser)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from app.gui import DEFAULT_CONTOUR, default_params, load_source
+from app.state import DesignFileError, DesignState, Params, Placement, Source
+from mmlib.params import load_robot
+from mmlib.pipeline import run
+
+ROBOT = load_robot()
+
+
+def reference_state() -> DesignState:
+    c, _, _, _ = load_source(DEFAULT_CONTOUR.read_bytes(), DEFAULT_CONTOUR.name, None, ROBOT)
+    return DesignState(c, Source("asset", DEFAULT_CONTOUR.name), None, None, default_params(ROBOT))
+
+
+def test_json_round_trip_keeps_everything():
+    st = reference_state().with_knots([0.0, 0.2, 0.5, 0.730867927612304])
+    st = st.replace(
+        params=Params.from_robot(ROBOT, alpha=0.7, split=False, speed_cap_m_s=None),
+        placement=Placement((900.0, 10.0), 15.0, 2.0),
+        source=Source("svg", "a.svg", b"<svg/>"),
+    )
+    back = DesignState.from_json(st.to_json())
+    assert np.array_equal(back.contour.points, st.contour.points)
+    assert back.knots_s == st.knots_s and back.params == st.params
+    assert back.placement == st.placement and back.source == st.source
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d.update(format="other"), "not a design file"),
+        (lambda d: d.update(version=99), "version"),
+        (lambda d: d["contour"].update(points_m=[[0, 0]]), "contour"),
+        (lambda d: d.update(knots_s_m=[0.0, 0.3, 0.2, 0.730868]), "increase"),
+        (lambda d: d.update(knots_s_m=[0.1, 0.730868]), "ends"),
+        (lambda d: d["params"].update(alpha=1.5), "alpha"),
+        (lambda d: d["params"].update(planner="fast"), "planner"),
+        (lambda d: d["params"].update(split="yes"), "true or false"),
+        (lambda d: d["params"].update(bogus=1), "unknown"),
+        (lambda d: d["params"].update(micro_period_ms=0.3), "whole multiple"),
+    ],
+)
+def test_bad_design_files_name_the_problem(edit, message):
+    d = reference_state().to_dict()
+    d["knots_s_m"] = [0.0, 0.730868]
+    edit(d)
+    with pytest.raises(DesignFileError, match=message):
+        DesignState.from_json(json.dumps(d))
+
+
+def test_not_json():
+    with pytest.raises(DesignFileError, match="JSON"):
+        DesignState.from_json(b"\xff\x00")
+
+
+def test_params_reach_the_core():
+    st = reference_state()
+    st = st.replace(
+        params=Params.from_robot(
+            ROBOT, alpha=0.6, tau_limit_Nm=(150.0, 50.0), macro_period_ms=2.0, micro_period_ms=0.2
+        )
+    )
+    d = st.to_design(ROBOT)
+    assert d.robot.macro.alpha == 0.6 and d.robot.macro.tau_limit_Nm == (150.0, 50.0)
+    assert d.robot.macro.period_s == pytest.approx(2e-3)
+    assert d.robot.micro.period_s == pytest.approx(2e-4)
+    assert d.knots_s is None and d.options.split
+
+
+def test_default_state_runs_ok_and_split_beats_unsplit():
+    st = reference_state()
+    res = run(st.to_design(ROBOT))
+    base = run(st.to_design(ROBOT, split=False))
+    assert res.status == "ok" and base.status == "ok"
+    assert res.summary["max_err_mm"] < 1.0 < base.summary["max_err_mm"]
