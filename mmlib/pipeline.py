@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .contour import Contour, ContourError
-from .kinematics import ik, micro_offset, reach_violation
+from .kinematics import ik, micro_offset
 from .micro import Trajectory, plan_trajectory
 from .params import RobotParams
 from .planner import PlanResult, PlanStatus, path_dynamics, plan_paper
@@ -24,6 +24,8 @@ from .split import EndCondition, Spline, SplitError, micro_residual, split_conto
 
 Progress = Callable[[float], None]
 PLANNERS = ("paper", "optimal")
+# the folded arm is singular at radius |l1 − l2|: keep the contour this far outside it
+DEAD_ZONE_MARGIN_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -130,6 +132,42 @@ def check_field(
     return FieldCheck(s, off, robot.micro.field_half_m, margin_m)
 
 
+def geometry_problem(contour: Contour, robot: RobotParams) -> tuple[str, str] | None:
+    """(status, message) when the contour itself cannot be worked: out of reach, in the dead zone
+    around the base, or crossing itself; None when it is fine."""
+    from .contour_io import self_intersections
+
+    lo, hi = robot.macro.reach_m
+    r = np.hypot(contour.points[:, 0], contour.points[:, 1])
+    if np.any(r > hi):
+        k = int(np.argmax(r > hi))
+        x, y = contour.points[k] * 1e3
+        return "unreachable", (
+            f"contour point {k} at ({x:.1f}, {y:.1f}) mm is outside the arm's reach "
+            f"(radius {r[k] * 1e3:.1f} mm > {hi * 1e3:.1f} mm): move or scale the contour"
+        )
+    dead = lo + DEAD_ZONE_MARGIN_M
+    # a segment can pass the base even when its end points do not
+    s = contour.resample(1e-3)
+    rr = np.hypot(*contour.at(s).T)
+    if np.any(rr < dead):
+        k = int(np.argmin(rr))
+        x, y = contour.at(s[k]) * 1e3
+        return "unreachable", (
+            f"the contour passes the dead zone around the base at ({x:.1f}, {y:.1f}) mm "
+            f"(radius {rr[k] * 1e3:.1f} mm < {dead * 1e3:.1f} mm): move it away from the base"
+        )
+    cross = self_intersections(contour)
+    if len(cross):
+        x, y = cross[0] * 1e3
+        more = f" and {len(cross) - 1} more place(s)" if len(cross) > 1 else ""
+        return "invalid", (
+            f"the contour crosses itself at ({x:.1f}, {y:.1f}) mm{more}: "
+            "split it into separate contours"
+        )
+    return None
+
+
 def default_knots(contour: Contour, robot: RobotParams) -> np.ndarray:
     from .knots import auto_knots  # the knot module depends on nothing here; import when needed
 
@@ -172,19 +210,10 @@ def run(design: Design, progress: Progress | None = None) -> PipelineResult:
         tm["split"] = (time.perf_counter() - t0) * 1e3
         return done("invalid", str(e))
     knots = np.asarray(knots, dtype=float)
-    out = reach_violation(contour.points, robot.macro)
-    if np.any(out):
-        k = int(np.argmax(out))
-        x, y = contour.points[k] * 1e3
-        lo, hi = (r * 1e3 for r in robot.macro.reach_m)
+    bad = geometry_problem(contour, robot)
+    if bad is not None:
         tm["split"] = (time.perf_counter() - t0) * 1e3
-        return done(
-            "unreachable",
-            f"contour point {k} at ({x:.1f}, {y:.1f}) mm is outside the "
-            f"arm's reach (radius {lo:.1f}–{hi:.1f} mm)",
-            knots_s=knots,
-            spline=spline,
-        )
+        return done(bad[0], bad[1], knots_s=knots, spline=spline)
     fc = check_field(contour, spline, robot, opt.field_margin_m) if opt.split else None
     tm["split"] = (time.perf_counter() - t0) * 1e3
     report(0.15)

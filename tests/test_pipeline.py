@@ -167,3 +167,12 @@ def test_summary_has_the_spec_keys(results):
         assert len(s["max_abs_tau_Nm"]) == 2 and len(s["tau_limit_Nm"]) == 2
         assert s["timings_ms"]["total"] >= s["timings_ms"]["simulate"] > 0
     assert results["unsplit"].summary["split"] is False
+
+
+def test_dead_zone_and_self_intersection_are_named(robot):
+    base = Contour(np.array([[0.3, 0.0], [-0.3, 0.01]]))  # passes next to the base
+    r = run(Design(base, None, robot, PlanOptions(split=False)))
+    assert r.status == "unreachable" and "dead zone" in r.message
+    eight = Contour(np.array([[0.8, 0.0], [1.0, 0.2], [1.0, 0.0], [0.8, 0.2]]))
+    r = run(Design(eight, None, robot))
+    assert r.status == "invalid" and "crosses itself" in r.message and "900.0, 100.0" in r.message
