@@ -1,0 +1,107 @@
+"""Field-aware split (issue 5 item 3): field report, knot search, the highest speed that works."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mmlib.autosplit import (
+    SpeedCriteria,
+    check_speed,
+    field_report,
+    max_feasible_speed,
+    optimize_knots,
+    plan_for,
+)
+from mmlib.knots import auto_knots
+from mmlib.pipeline import PlanOptions
+from mmlib.split import split_contour
+
+MARGIN = 1e-3
+
+
+@pytest.fixture(scope="module", params=["paper", "optimal"])
+def opt_result(request, ref_contour, robot):
+    o = PlanOptions(planner=request.param, speed_cap=None)
+    return o, optimize_knots(ref_contour, robot, o, margin_m=MARGIN)
+
+
+def test_optimised_knots_keep_the_field_and_are_no_slower(opt_result, ref_contour, robot):
+    o, a = opt_result
+    assert a.ok, a.message
+    rep = field_report(ref_contour, split_contour(ref_contour, a.knots_s), robot, MARGIN)
+    assert rep.ok and rep.intervals == ()
+    assert rep.max_offset_m <= min(robot.micro.field_half_m) - MARGIN
+    assert rep.max_offset_m == pytest.approx(a.max_offset_m, abs=2e-4)  # search samples at 1 mm
+    base = plan_for(split_contour(ref_contour, auto_knots(ref_contour, robot)), robot, o)
+    assert a.duration_s <= base.duration + 1e-12
+    assert a.auto_duration_s == pytest.approx(base.duration)
+    # the duration reported is the plan's
+    p = plan_for(split_contour(ref_contour, a.knots_s), robot, o)
+    assert p.duration == pytest.approx(a.duration_s, rel=1e-12)
+    assert 0 < a.tried == len(a.history)
+
+
+def test_uncapped_paper_plan_gets_faster(opt_result):
+    o, a = opt_result
+    if o.planner == "paper":  # the gentler P_M raises eq 17's level: clearly faster, not by noise
+        assert a.duration_s < 0.9 * a.auto_duration_s
+
+
+def test_field_report_shows_where_the_field_is_left(ref_contour, robot):
+    sp = split_contour(ref_contour, np.array([0.0, ref_contour.length]))  # one chord: far outside
+    rep = field_report(ref_contour, sp, robot, MARGIN)
+    assert not rep.ok and rep.intervals
+    assert rep.used > 1.0
+    for a, b in rep.intervals:
+        assert 0 <= a <= b <= ref_contour.length
+    assert any(a <= rep.worst_s <= b for a, b in rep.intervals)
+    assert "s = " in rep.message and "mm" in rep.message
+
+
+def test_tiny_budget_still_returns_a_result(ref_contour, robot):
+    a = optimize_knots(ref_contour, robot, PlanOptions(), budget=1)
+    assert a.tried <= 1 and a.knots_s is not None
+    assert math.isfinite(a.duration_s)
+
+
+def test_no_field_left_is_a_status(ref_contour, robot):
+    f = min(robot.micro.field_half_m)
+    a = optimize_knots(ref_contour, robot, PlanOptions(), margin_m=f - 1e-5, budget=12)
+    assert a.status == "field" and "field" in a.message
+
+
+def test_requested_speed_that_works_is_kept(ref_contour, robot):
+    r = max_feasible_speed(ref_contour, robot, PlanOptions(speed_cap=0.53))
+    assert r.status == "ok" and r.speed_m_s == 0.53 and r.tried == 1
+
+
+def test_max_feasible_speed_works_and_a_bit_more_does_not(ref_contour, robot):
+    o = PlanOptions(planner="paper", speed_cap=2.0)
+    r = max_feasible_speed(ref_contour, robot, o, tol=0.01)
+    assert r.status == "reduced", r.message
+    assert 0.5 < r.speed_m_s < 2.0
+    assert r.upper_m_s - r.speed_m_s <= 0.01
+    ok = check_speed(ref_contour, robot, o, r.speed_m_s)
+    assert ok.works, ok.reason
+    assert ok.max_err_m <= SpeedCriteria().max_err_m
+    more = check_speed(ref_contour, robot, o, r.upper_m_s)
+    assert not more.works
+
+
+def test_fixed_knots_are_slower_than_resplit(ref_contour, robot):
+    o = PlanOptions(planner="paper", speed_cap=2.0)
+    k = auto_knots(ref_contour, robot)
+    fixed = max_feasible_speed(ref_contour, robot, o, k, tol=0.02)
+    resplit = max_feasible_speed(ref_contour, robot, o, tol=0.02)
+    assert fixed.status == resplit.status == "reduced"
+    np.testing.assert_array_equal(fixed.knots_s, k)
+    assert fixed.speed_m_s < resplit.speed_m_s
+
+
+def test_nothing_works_is_a_status(ref_contour, robot):
+    cr = SpeedCriteria(max_err_m=1e-9)
+    r = max_feasible_speed(
+        ref_contour, robot, PlanOptions(speed_cap=0.6), criteria=cr, tol=0.2, min_speed=0.4
+    )
+    assert r.status == "infeasible" and "max error" in r.message
