@@ -1,0 +1,210 @@
+"""Robustness of the figures under model mismatch (issue 5, item 5).
+
+The plan and the controller (eq 24's feedforward, the galvo inverse of the feedforward micro mode)
+use the nominal robot; the simulated plant is a perturbed copy: D11, D12, D22 each scaled by an
+independent factor uniform in [1 − macro_frac, 1 + macro_frac] (default ±20 %), and the galvo's
+inertia, damping, stiffness and gain each by one uniform in [1 − micro_frac, 1 + micro_frac]
+(default ±10 %, the same factors for both mirror axes: they are one model in the paper). Draws whose
+inertia matrix would not be positive definite are redrawn.
+
+All factors are drawn up front from ``numpy.random.default_rng(seed)``, so the result does not
+depend on the number of worker processes; the runs are spread over a ``ProcessPoolExecutor``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contour import Contour
+from .micro import Trajectory
+from .params import RobotParams
+from .simulate import SimOptions, simulate
+
+MACRO_KEYS = ("D11_kgm2", "D12_kgm2", "D22_kgm2")
+MICRO_KEYS = ("inertia", "damping", "stiffness", "gain_deg_per_V")
+THRESHOLDS_M = (2e-5, 1e-4)  # shares of runs within 0.02 mm and 0.1 mm are reported
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """Half-widths of the uniform relative perturbations of the true plant."""
+
+    macro_frac: float = 0.2  # on D11, D12, D22
+    micro_frac: float = 0.1  # on the galvo's inertia, damping, stiffness and gain
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.macro_frac < 1 and 0 <= self.micro_frac < 1):
+            raise ValueError("mismatch fractions must lie in [0, 1)")
+
+
+def draw_factors(n: int, mismatch: Mismatch, seed: int | None) -> np.ndarray:
+    """(n, 7) multiplicative factors in the order MACRO_KEYS + MICRO_KEYS."""
+    rng = np.random.default_rng(seed)
+    a, b = mismatch.macro_frac, mismatch.micro_frac
+    lo = np.array([1 - a] * 3 + [1 - b] * 4)
+    hi = np.array([1 + a] * 3 + [1 + b] * 4)
+    return lo + (hi - lo) * rng.random((n, 7))
+
+
+def perturbed(robot: RobotParams, factors: np.ndarray) -> RobotParams | None:
+    """The robot with its parameters scaled by ``factors`` (None if M is not positive definite)."""
+    mac, mic = robot.macro, robot.micro
+    ch = {k: getattr(mac, k) * float(f) for k, f in zip(MACRO_KEYS, factors[:3], strict=True)}
+    ch |= {k: getattr(mic, k) * float(f) for k, f in zip(MICRO_KEYS, factors[3:], strict=True)}
+    if ch["D12_kgm2"] ** 2 >= ch["D11_kgm2"] * ch["D22_kgm2"]:
+        return None
+    return robot.replace(**ch)
+
+
+def _valid_factors(robot: RobotParams, n: int, mismatch: Mismatch, seed) -> np.ndarray:
+    f = draw_factors(n, mismatch, seed)
+    rng = np.random.default_rng(None if seed is None else [seed, 1])
+    for i in range(n):
+        while perturbed(robot, f[i]) is None:  # only with mismatches far beyond the defaults
+            f[i] = draw_factors(1, mismatch, int(rng.integers(2**31)))[0]
+    return f
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    n_runs: int
+    seed: int | None
+    mismatch: Mismatch
+    nominal_max_err_m: float  # the nominal plant (no mismatch)
+    max_err_m: np.ndarray = field(compare=False)  # (n,) per-run max spot error
+    rms_err_m: np.ndarray = field(compare=False)  # (n,) per-run rms spot error
+    u_saturated_fraction: np.ndarray = field(compare=False)  # (n,)
+    factors: np.ndarray = field(compare=False)  # (n, 7), MACRO_KEYS + MICRO_KEYS
+    wall_s: float = 0.0
+    workers: int = 1
+    status: str = "ok"  # ok, or the pipeline's status when the nominal design does not plan
+    message: str = ""
+
+    def percentile(self, q: float) -> float:
+        return float(np.percentile(self.max_err_m, q))
+
+    def share_within(self, tol_m: float) -> float:
+        return float(np.mean(self.max_err_m <= tol_m))
+
+    def summary(self) -> dict[str, float]:
+        """p50, p90, p99, max of the per-run max error (mm) and the shares within THRESHOLDS_M."""
+        out = {f"p{q}_mm": self.percentile(q) * 1e3 for q in (50, 90, 99)}
+        out["max_mm"] = float(np.max(self.max_err_m)) * 1e3
+        out["nominal_mm"] = self.nominal_max_err_m * 1e3
+        out["median_rms_mm"] = float(np.median(self.rms_err_m)) * 1e3
+        for t in THRESHOLDS_M:
+            out[f"within_{t * 1e3:g}mm"] = self.share_within(t)
+        return out
+
+
+# --- workers (module-level so that they pickle) --------------------------------------------------
+_JOB: dict = {}
+
+
+def _init(traj, robot, options, contour) -> None:
+    _JOB.update(traj=traj, robot=robot, options=options, contour=contour)
+
+
+def _run_chunk(rows: np.ndarray) -> list[tuple[float, float, float]]:
+    j = _JOB
+    target = j["contour"].at if j["contour"] is not None else None
+    out = []
+    for f in rows:
+        plant = perturbed(j["robot"], f)
+        sim = simulate(j["traj"], j["robot"], j["options"], target_at=target, plant=plant)
+        out.append((sim.max_err, sim.rms_err, sim.u_saturated_fraction))
+    return out
+
+
+def monte_carlo(
+    traj: Trajectory,
+    robot: RobotParams,
+    options: SimOptions | None = None,
+    contour: Contour | None = None,
+    *,
+    n_runs: int = 200,
+    mismatch: Mismatch | None = None,
+    seed: int | None = 0,
+    workers: int | None = None,
+) -> MonteCarloResult:
+    """Simulate the nominal plan ``traj`` on ``n_runs`` perturbed plants (see the module docstring).
+
+    ``contour``: the spot target between samples (as the pipeline passes ``contour.at``);
+    ``workers``: processes (default: the CPUs, at most 2; 1 runs in this process).
+    """
+    mm = mismatch or Mismatch()
+    opt = options or SimOptions()
+    t0 = time.perf_counter()
+    nominal = simulate(traj, robot, opt, target_at=contour.at if contour is not None else None)
+    factors = _valid_factors(robot, int(n_runs), mm, seed)
+    nw = max(1, min(2, os.cpu_count() or 1) if workers is None else int(workers))
+    chunks = [c for c in np.array_split(factors, max(1, 4 * nw)) if len(c)]
+    if nw == 1 or len(factors) < 2:
+        _init(traj, robot, opt, contour)
+        rows = [r for c in chunks for r in _run_chunk(c)]
+    else:
+        with ProcessPoolExecutor(nw, initializer=_init, initargs=(traj, robot, opt, contour)) as ex:
+            rows = [r for part in ex.map(_run_chunk, chunks) for r in part]
+    arr = np.array(rows, dtype=float).reshape(-1, 3)
+    return MonteCarloResult(
+        n_runs=len(arr),
+        seed=seed,
+        mismatch=mm,
+        nominal_max_err_m=nominal.max_err,
+        max_err_m=arr[:, 0],
+        rms_err_m=arr[:, 1],
+        u_saturated_fraction=arr[:, 2],
+        factors=factors,
+        wall_s=time.perf_counter() - t0,
+        workers=nw,
+    )
+
+
+def monte_carlo_design(design, **kw) -> MonteCarloResult:
+    """Plan ``design`` (a :class:`mmlib.pipeline.Design`) with the nominal robot and run
+    :func:`monte_carlo` on its trajectory with the pipeline's simulation options."""
+    from .pipeline import run
+    from .simulate import MicroMode
+
+    res = run(design)
+    if res.traj is None:
+        e = np.zeros(0)
+        mm = kw.get("mismatch") or Mismatch()
+        return MonteCarloResult(
+            0,
+            kw.get("seed", 0),
+            mm,
+            math.nan,
+            e,
+            e,
+            e,
+            np.zeros((0, 7)),
+            status=res.status,
+            message=res.message,
+        )
+    o = design.options
+    sopt = SimOptions(
+        split=o.split,
+        micro_mode=MicroMode(o.micro_mode),
+        voltage_limit=o.voltage_limit,
+        encoder_quantization=o.encoder_quantization,
+    )
+    return monte_carlo(res.traj, design.robot, sopt, design.contour if o.split else None, **kw)
+
+
+__all__ = [
+    "MACRO_KEYS",
+    "MICRO_KEYS",
+    "Mismatch",
+    "MonteCarloResult",
+    "draw_factors",
+    "monte_carlo",
+    "monte_carlo_design",
+    "perturbed",
+]

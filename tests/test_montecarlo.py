@@ -1,0 +1,85 @@
+"""Monte Carlo over model mismatch (issue 5 item 5): exact nominal, reproducibility, percentiles."""
+
+import numpy as np
+import pytest
+
+from mmlib.contour import Contour
+from mmlib.montecarlo import (
+    MACRO_KEYS,
+    MICRO_KEYS,
+    Mismatch,
+    draw_factors,
+    monte_carlo,
+    monte_carlo_design,
+    perturbed,
+)
+from mmlib.pipeline import Design, PlanOptions, run
+from mmlib.simulate import SimOptions, simulate
+
+
+@pytest.fixture(scope="module")
+def nominal(ref_contour, robot):
+    r = run(Design(ref_contour, None, robot, PlanOptions()))
+    assert r.ok
+    return r
+
+
+def test_zero_mismatch_reproduces_the_nominal_error_exactly(nominal, ref_contour, robot):
+    for workers in (1, 2):
+        m = monte_carlo(
+            nominal.traj,
+            robot,
+            SimOptions(),
+            ref_contour,
+            n_runs=2,
+            mismatch=Mismatch(0, 0),
+            workers=workers,
+        )
+        assert m.nominal_max_err_m == nominal.sim.max_err
+        np.testing.assert_array_equal(m.max_err_m, nominal.sim.max_err)
+        np.testing.assert_array_equal(m.rms_err_m, nominal.sim.rms_err)
+
+
+def test_seeded_runs_are_reproducible_whatever_the_workers(nominal, ref_contour, robot):
+    kw = dict(n_runs=4, seed=7)
+    a = monte_carlo(nominal.traj, robot, SimOptions(), ref_contour, workers=1, **kw)
+    b = monte_carlo(nominal.traj, robot, SimOptions(), ref_contour, workers=2, **kw)
+    np.testing.assert_array_equal(a.max_err_m, b.max_err_m)
+    np.testing.assert_array_equal(a.factors, b.factors)
+    assert b.workers == 2
+    c = draw_factors(4, Mismatch(), 8)
+    assert not np.array_equal(a.factors, c)
+
+
+def test_each_run_is_the_simulation_of_its_plant(nominal, ref_contour, robot):
+    m = monte_carlo(nominal.traj, robot, SimOptions(), ref_contour, n_runs=2, seed=3, workers=1)
+    for f, e in zip(m.factors, m.max_err_m, strict=True):
+        sim = simulate(nominal.traj, robot, SimOptions(), ref_contour.at, plant=perturbed(robot, f))
+        assert sim.max_err == e
+    assert np.all(m.max_err_m != nominal.sim.max_err)  # the mismatch does change the result
+
+
+def test_summary_is_ordered_and_shares_are_fractions(nominal, ref_contour, robot):
+    m = monte_carlo(nominal.traj, robot, SimOptions(), ref_contour, n_runs=6, seed=1, workers=2)
+    s = m.summary()
+    assert s["p50_mm"] <= s["p90_mm"] <= s["p99_mm"] <= s["max_mm"]
+    assert s["max_mm"] == pytest.approx(np.max(m.max_err_m) * 1e3)
+    assert 0.0 <= s["within_0.02mm"] <= s["within_0.1mm"] <= 1.0
+    assert s["within_0.1mm"] == np.mean(m.max_err_m <= 1e-4)
+
+
+def test_factors_stay_in_their_ranges(robot):
+    f = draw_factors(2000, Mismatch(0.2, 0.1), 0)
+    assert f.shape == (2000, len(MACRO_KEYS) + len(MICRO_KEYS))
+    assert np.all(np.abs(f[:, :3] - 1) <= 0.2) and np.all(np.abs(f[:, 3:] - 1) <= 0.1)
+    assert np.abs(f[:, :3] - 1).max() > 0.19 and np.abs(f[:, 3:] - 1).max() > 0.09
+    p = perturbed(robot, f[0])
+    assert p.macro.D11_kgm2 == pytest.approx(robot.macro.D11_kgm2 * f[0, 0])
+    assert p.micro.gain_deg_per_V == pytest.approx(robot.micro.gain_deg_per_V * f[0, 6])
+    assert p.macro.tau_limit_Nm == robot.macro.tau_limit_Nm
+
+
+def test_design_that_does_not_plan_is_a_status(robot):
+    far = Contour(np.array([[3.0, 0.0], [3.2, 0.0]]))
+    m = monte_carlo_design(Design(far, None, robot, PlanOptions()), n_runs=2)
+    assert m.status == "unreachable" and m.n_runs == 0
