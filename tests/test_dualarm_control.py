@@ -56,7 +56,7 @@ def test_coupled_model_reproduces_per_arm_dynamics():
     Pdd_a, Pdd_b = Xdd[2:] + 0.5 * Xdd[:2], Xdd[2:] - 0.5 * Xdd[:2]  # eq 2.5
     qdd_a = np.linalg.solve(Ja, Pdd_a - jdot_qdot(a, qa, qda))
     qdd_b = np.linalg.solve(Jb, Pdd_b - jdot_qdot(b, qb, qdb))
-    h = 0.5 * K * (tip(a, qa) - tip(b, qb))
+    h = K * (tip(a, qa) - tip(b, qb))  # paper: ĥ = K(X − X_ref)
     fo = m * Xdd[2:] + np.array([0.0, m * GRAVITY_M_S2])  # H_o Ẍ_o + D_o (eq 2.4)
     fa, fb = 0.5 * fo + h, 0.5 * fo - h  # eq 2.6
     Ma = mass_matrix(a, qa) @ qdd_a + bias(a, qa, qda) + Ja.T @ fa  # eq 2.3
@@ -74,3 +74,29 @@ def test_estimated_model_error_is_as_configured(e):
     assert operator_gain(Hh, H) == pytest.approx(1.0 / (1.0 - e), rel=1e-9)
     qd = np.array([0.3, -0.2])
     assert not np.allclose(bias(est, q, qd, with_friction=False), bias(true, q, qd))  # D̂ ≠ D
+
+
+def test_master_slave_slave_sees_only_the_masters_sensed_motion_one_sample_late():
+    """The slave's reference comes from the master's sensed gripper (delayed one sample), never
+    from the plan (paper §4 case 2, Luh [1])."""
+    from mmlib.dualarm.controller import MasterSlaveController, Reference
+
+    a = estimated_arm(load_named_arm("corke"), 0.3)
+    b = estimated_arm(load_named_arm("puma760"), 0.3)
+    qa0, qb = np.array(a.q_init), np.array(b.q_init)
+    qa1 = qa0 + np.array([0.002, -0.003])
+    z = np.zeros(2)
+    xr = tip(a, qa0) - tip(b, qb)
+    r1 = Reference(np.array([0.6, -0.14]), z, z, xr)
+    r2 = Reference(np.array([0.7, -0.10]), np.array([0.05, 0.02]), np.array([0.1, 0.3]), xr)
+    p = ControllerParams()
+    A = MasterSlaveController(a, b, 11.0, p, 0.005)
+    B = MasterSlaveController(a, b, 11.0, p, 0.005)
+    for c in (A, B):
+        c(qa0, qb, z, z, r1)
+    ma, mb = A(qa1, qb, z, z, r1), B(qa0, qb, z, z, r2)
+    assert np.allclose(ma[2:], mb[2:])  # slave: same received master sample, plan ignored
+    assert not np.allclose(ma[:2], mb[:2])  # the master does see the plan and its own state
+    C = MasterSlaveController(a, b, 11.0, ControllerParams(ms_delay_samples=0), 0.005)
+    C(qa0, qb, z, z, r1)
+    assert not np.allclose(C(qa1, qb, z, z, r1)[2:], ma[2:])  # without the delay it differs

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from mmlib.dualarm.controller import ControllerParams
 from mmlib.dualarm.simulate import CSV_COLUMNS, SUMMARY_KEYS, DualArmParams, simulate
 
 
@@ -44,17 +45,44 @@ def test_k1e5_stable_small_relative_error_jitter_at_turn(k1e5):
     assert _window(k1e5, 1.3, 1.8).max() < 0.5 * _window(k1e5, 0.0, 0.4).max()
 
 
-def test_k15e5_saturates(k15e5, k1e5):
+def test_k15e5_saturates_quickly_through_the_internal_force(k15e5, k1e5):
+    """Paper §4/§5: a stiffer object makes D̂ (its ĥ = K(X − X_ref) term) large and the torques
+    saturate quickly. Here arm a's joint 3 (70 N·m) saturates from t ≈ 0.18 s, while the model-error
+    transient of the relative position is loaded by K into the internal force."""
     s = k15e5.summary
-    assert not s["stable"]
-    assert s["saturated_fraction"] > 0.0
-    late = k15e5.t > 1.2
-    # a growing oscillation: late torques far above the stable run's
-    assert (
-        np.max(np.abs(k15e5.tau_Nm[late]), axis=0).sum()
-        > 1.5 * np.max(np.abs(k1e5.tau_Nm[late]), axis=0).sum()
+    assert not s["stable"] and s["saturated_fraction"] > 0.02
+    first = k15e5.t[np.any(k15e5.saturated, axis=1)][0]
+    assert first < 0.3  # "quickly"
+    assert k15e5.saturated[:, 1].any()  # a3
+    f15, f10 = (np.abs(r.f_int_N).max() for r in (k15e5, k1e5))
+    assert f15 > 1.2 * f10  # the internal force grows with K at a similar relative error
+    assert not np.any(k1e5.saturated)
+
+
+def test_b2_does_not_saturate_and_why(k15e5):
+    """Not reproduced: the paper shows arm b's joint 2 (FMB2 = 2000 N·m) saturating. At the paper's
+    pose a gripper force loads b3 (limit 210) with a lever as long as b2's, so b3 reaches its limit
+    first for all but a narrow cone of force directions along b's forearm."""
+    from mmlib.dualarm.model import ArmModel, jacobian, load_named_arm
+
+    assert np.max(np.abs(k15e5.tau_Nm[:, 2])) < 0.1 * k15e5.tau_limit_Nm[2]
+    b = ArmModel.from_params(load_named_arm("puma760"))
+    J = jacobian(b, np.array(b.q_init))
+    ang = np.linspace(0, np.pi, 3601)
+    f = np.c_[np.cos(ang), np.sin(ang)]
+    tau = np.abs(f @ J)  # |Jᵀ f| per unit force, columns b2, b3
+    b2_first = tau[:, 0] / 2000.0 > tau[:, 1] / 210.0
+    assert b2_first.mean() < 0.05
+
+
+def test_encoder_difference_rates_halve_the_stiffness_limit():
+    """Our finding: with joint rates from encoder differences (not the paper's measured states,
+    condition i), the sampled loop goes unstable already at K = 1e5 after the turn."""
+    r = simulate(
+        DualArmParams(stiffness_N_m=1.0e5, controller=ControllerParams(velocity="difference"))
     )
-    assert np.any(k15e5.saturated[late])
+    assert not r.summary["stable"]
+    assert not np.any(r.saturated[r.t < 1.0]) and np.any(r.saturated[r.t > 1.2])
 
 
 def test_torques_respect_limits(k15e5):
@@ -68,30 +96,39 @@ def test_integration_converged(k1e5):
 
 
 @pytest.fixture(scope="module")
-def mass_pair():
+def grid_corners():
     out = {}
-    for m in (2.0, 14.0):
+    for m, k in ((2.0, 6e4), (14.0, 6e4), (14.0, 2e4), (14.0, 1e5)):
         for c in ("coupled", "master-slave"):
-            out[m, c] = simulate(DualArmParams(mass_kg=m, stiffness_N_m=6e4, control=c)).summary
+            p = DualArmParams(mass_kg=m, stiffness_N_m=k, control=c)
+            out[m, k, c] = simulate(p).summary
     return out
 
 
-def test_coupled_beats_master_slave_more_for_heavier_objects(mass_pair):
-    """Absolute (carrying) error: coupled better, increasingly so with mass (paper Fig. 4)."""
-    ratio = {m: mass_pair[m, "master-slave"]["max_abs_err_mm"] / mass_pair[m, "coupled"]["max_abs_err_mm"]
-             for m in (2.0, 14.0)}  # fmt: skip
-    assert ratio[2.0] > 1.5
-    assert ratio[14.0] > 1.3 * ratio[2.0]
+def _ratio(g, m, k, key):
+    return g[m, k, "master-slave"][key] / g[m, k, "coupled"][key]
 
 
-def test_master_slave_relative_error_is_held_by_the_spring(mass_pair):
-    """Our finding (not the paper's): in master-slave the stiff coupling itself holds the grippers
-    together, so its relative error stays below the coupled law's (see dualarm_README.md)."""
-    for m in (2.0, 14.0):
-        assert (
-            mass_pair[m, "master-slave"]["max_rel_err_mm"]
-            < mass_pair[m, "coupled"]["max_rel_err_mm"]
-        )
+def test_coupled_beats_master_slave_more_for_heavier_objects(grid_corners):
+    """Paper Fig. 4: the heavier the object, the more the coupled control beats master-slave —
+    in absolute error by far, and in relative error too (master-slave better for light objects)."""
+    g = grid_corners
+    assert _ratio(g, 2.0, 6e4, "max_abs_err_mm") > 2.0
+    assert _ratio(g, 14.0, 6e4, "max_abs_err_mm") > 3 * _ratio(g, 2.0, 6e4, "max_abs_err_mm")
+    assert _ratio(g, 14.0, 6e4, "max_rel_err_mm") > 1.0
+    assert _ratio(g, 14.0, 6e4, "max_rel_err_mm") > 1.5 * _ratio(g, 2.0, 6e4, "max_rel_err_mm")
+    assert all(s["stable"] for s in g.values())
+
+
+def test_stiffness_trend(grid_corners):
+    """Absolute error: coupled gains with stiffness (paper). Relative error: not reproduced — the
+    spring holds master-slave's grippers together (its relative error falls with K) while eq 3.2
+    cancels the spring with ĥ, so the ratio falls with K (see dualarm_README.md)."""
+    g = grid_corners
+    assert _ratio(g, 14.0, 1e5, "max_abs_err_mm") > _ratio(g, 14.0, 2e4, "max_abs_err_mm")
+    ms_rel = [g[14.0, k, "master-slave"]["max_rel_err_mm"] for k in (2e4, 6e4, 1e5)]
+    assert ms_rel[0] > ms_rel[1] > ms_rel[2]
+    assert _ratio(g, 14.0, 1e5, "max_rel_err_mm") < _ratio(g, 14.0, 2e4, "max_rel_err_mm")
 
 
 def test_csv_columns(k1e5):

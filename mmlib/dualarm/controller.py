@@ -34,7 +34,7 @@ class ControllerParams:
 
     ``model_error`` e sets the estimated arm models: link masses, inertias and armatures × (1 − e)
     (so the arms' Ĥ and gravity are off by e), friction not modelled (D̂ ≠ D); the estimated
-    coupling ĥ = ½ K X_r has no damping term (paper §4: K̄ = 0).
+    coupling ĥ = K X_r has no damping term (paper §4: K̄ = 0).
     """
 
     ks: float = 110.0  # k̄s, 1/s (inside condition ii; see dualarm_README.md for the choice)
@@ -43,8 +43,15 @@ class ControllerParams:
     model_error: float = 0.3
     # joint rates from the encoders by backward difference (the PUMA has no tachometers), or the
     # plant's exact joint rates ("measured")
-    velocity: str = "difference"
-    ms_payload_share: float = 0.5  # master-slave: share of the object's weight each arm models
+    velocity: str = "measured"
+    # master-slave: share of the object's weight each arm's model includes (the paper's single-arm
+    # controllers know only their own arm: 0), and the samples by which the master's sensed motion
+    # reaches the slave's controller
+    ms_payload_share: float = 0.0
+    ms_delay_samples: int = 1
+    # master-slave: feed the slave the difference of the master's received rates as acceleration
+    # reference (off: the slave gets the master's sensed position and rate only)
+    ms_accel_ff: bool = False
 
     def __post_init__(self) -> None:
         if not (self.ks > 0 and self.kd > 0 and self.C > 0):
@@ -53,6 +60,10 @@ class ControllerParams:
             raise ValueError("gains must be finite")
         if not 0.0 <= self.model_error < 1.0:
             raise ValueError(f"model error must lie in [0, 1), got {self.model_error}")
+        if not 0.0 <= self.ms_payload_share <= 1.0:
+            raise ValueError(f"ms_payload_share must lie in [0, 1], got {self.ms_payload_share}")
+        if not 0 <= self.ms_delay_samples <= 100:
+            raise ValueError(f"ms_delay_samples must lie in 0..100, got {self.ms_delay_samples}")
         if self.velocity not in ("measured", "difference"):
             raise ValueError(f"velocity must be 'measured' or 'difference', got {self.velocity!r}")
 
@@ -117,7 +128,7 @@ def coupled_model(
     with_friction: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
     """H (4×4) and D (4) of eq 2.7–2.8 with R1 = R2 = I, H_o = m I, D_o = m g e_z and the internal
-    force h(X_r) = ½ K X_r of the spring-coupled object."""  # fmt: skip
+    force h(X_r) = K X_r of the spring-coupled object (paper §4: ĥ = K(X − X_ref))."""  # fmt: skip
     Ja, Jb = jacobian(arm_a, qa), jacobian(arm_b, qb)
     Ha, Hb = mass_matrix(arm_a, qa), mass_matrix(arm_b, qb)
     HJa, HJb = Ha @ _inv2(Ja), Hb @ _inv2(Jb)
@@ -128,7 +139,7 @@ def coupled_model(
     ])  # eq 2.8  # fmt: skip
     Do = np.array([0.0, mass_kg * GRAVITY_M_S2])
     Xr = tip(arm_a, qa) - tip(arm_b, qb)
-    h = 0.5 * stiffness * Xr  # eq 2.2: f_r = ½(f_a − f_b) = h(X_r)
+    h = stiffness * Xr  # eq 2.2: f_r = ½(f_a − f_b) = h(X_r)
     # eq 2.8 (the paper's "J̇ Ẋ" terms carry the factor H J⁻¹ that eq 2.5 implies)
     Da = (
         bias(arm_a, qa, qda, with_friction=with_friction)
@@ -204,18 +215,32 @@ class _SingleArm:
 
 
 class MasterSlaveController:
-    """Baseline: arm a tracks the plan; arm b tracks arm a's measured gripper through the
-    constraint P_b = P_a − X_rd; each arm runs the single-arm compensation law."""
+    """Baseline (paper §4 case 2; Luh [1], Kopf [4]): arm a (master) tracks the plan; arm b (slave)
+    follows the master's *sensed* gripper motion through the constraint P_bd = P_a − X_rd.
+
+    The slave's reference is built from the master's sensed position and rate as they reach the
+    slave's controller ``ms_delay_samples`` samples late (default 1), its acceleration reference by
+    differencing the received rates, so the master's own error and the delay enter it; nothing of
+    the plan reaches the slave. Each arm runs the single-arm compensation law with a model of its
+    own arm only: the object's weight (unless ``ms_payload_share`` > 0) and inertia and the spring
+    forces are unmodelled loads for both arms."""
 
     def __init__(self, arm_a: ArmModel, arm_b: ArmModel, mass_kg: float,
                  gains: ControllerParams, period_s: float) -> None:  # fmt: skip
         load = gains.ms_payload_share * mass_kg * GRAVITY_M_S2
         self.master = _SingleArm(arm_a, load, gains, period_s)
         self.slave = _SingleArm(arm_b, load, gains, period_s)
+        self.T, self.delay, self.accel = period_s, gains.ms_delay_samples, gains.ms_accel_ff
+        self._sent: list[tuple[np.ndarray, np.ndarray]] = []  # master's sensed (P_a, Ṗ_a)
 
     def __call__(self, qa, qb, qda, qdb, ref: Reference) -> np.ndarray:
         Ma = self.master(qa, qda, ref.xo + 0.5 * ref.xr, ref.vo, ref.ao)
-        Pa = tip(self.master.arm, qa)
-        Va = jacobian(self.master.arm, qa) @ qda
-        Mb = self.slave(qb, qdb, Pa - ref.xr, Va, ref.ao)
+        self._sent.append((tip(self.master.arm, qa), jacobian(self.master.arm, qa) @ qda))
+        del self._sent[: -(self.delay + 2)]
+        i = max(0, len(self._sent) - 1 - self.delay)  # newest sample the slave has received
+        Pa, Va = self._sent[i]
+        Aa = np.zeros(2)  # no acceleration reference by default (nothing of the plan)
+        if self.accel and i > 0:  # optional: difference of the received rates
+            Aa = (Va - self._sent[i - 1][1]) / self.T
+        Mb = self.slave(qb, qdb, Pa - ref.xr, Va, Aa)
         return np.concatenate([Ma, Mb])

@@ -1,11 +1,12 @@
 """The true plant: arm a, arm b and the carried object as a body on springs (eq 2.2 – 2.4).
 
-The object is a point body of mass m in the (y, z) plane, tied to each gripper by a spring of
-stiffness K = diag(K2, K3) (N/m, optionally with a small damping, N·s/m). The internal force
-``f_r = ½(f_a − f_b) = ½ K X_r`` then depends on the relative position X_r only (eq 2.2), and the
-object obeys ``m p̈_o + m g e_z = f_a + f_b`` (eq 2.4). The state is integrated with fixed-step RK4 at
-a step well below the controller's sample period, the joint torques held (zero-order hold) and
-already clipped at the arms' limits.
+The object is a point body of mass m in the (y, z) plane, tied to each gripper by a spring. K =
+diag(K2, K3) (N/m) is the object's stiffness between its two ends, as the paper's
+``ĥ = K(X − X_ref)`` reads it: each end's spring is 2K (two in series give K), so the internal force
+``f_r = ½(f_a − f_b) = K X_r`` depends on the relative position X_r only (eq 2.2); optional damping
+is read the same way. The object obeys ``m p̈_o + m g e_z = f_a + f_b`` (eq 2.4). The state is
+integrated with fixed-step RK4 at a step well below the controller's sample period, the joint
+torques held (zero-order hold) and already clipped at the arms' limits.
 
 State vector x (12): q_a2, q_a3, q_b2, q_b3 (rad), p_oy, p_oz (m), then their rates.
 The hot loop is scalar Python on tuples: a 12-state RK4 step costs a few tens of microseconds.
@@ -28,8 +29,13 @@ class ObjectParams:
     """The carried object and its flexible couplings (one spring per gripper)."""
 
     mass_kg: float = 11.0
-    stiffness_N_m: tuple[float, float] = (1.0e5, 1.0e5)  # K2 (y), K3 (z)
-    damping_N_s_m: tuple[float, float] = (0.0, 0.0)
+    stiffness_N_m: tuple[float, float] = (1.0e5, 1.0e5)  # K2 (y), K3 (z), end to end
+    damping_N_s_m: tuple[float, float] = (0.0, 0.0)  # end to end
+
+    @property
+    def end_spring_N_m(self) -> tuple[float, float]:
+        """Stiffness of the spring at each gripper: 2K (two in series make the object's K)."""
+        return (2.0 * self.stiffness_N_m[0], 2.0 * self.stiffness_N_m[1])
 
     def __post_init__(self) -> None:
         if not (self.mass_kg > 0 and math.isfinite(self.mass_kg)):
@@ -105,14 +111,15 @@ class Plant:
     def __init__(self, arm_a: ArmModel, arm_b: ArmModel, obj: ObjectParams) -> None:
         self.arm_a, self.arm_b, self.obj = arm_a, arm_b, obj
         self._ca, self._cb = _consts(arm_a), _consts(arm_b)
-        self._o = (obj.mass_kg, *obj.stiffness_N_m, *obj.damping_N_s_m)
+        ke, ce = obj.end_spring_N_m, obj.damping_N_s_m
+        self._o = (obj.mass_kg, *ke, 2.0 * ce[0], 2.0 * ce[1])  # per-end springs and dampers
 
     def initial_state(self) -> np.ndarray:
         """Arms at rest at their initial angles; the object hanging in equilibrium below the
         midpoint of the grippers."""
         qa, qb = np.array(self.arm_a.q_init), np.array(self.arm_b.q_init)
         mid = 0.5 * (tip(self.arm_a, qa) + tip(self.arm_b, qb))
-        sag = self.obj.mass_kg * GRAVITY_M_S2 / (2.0 * self.obj.stiffness_N_m[1])
+        sag = self.obj.mass_kg * GRAVITY_M_S2 / (2.0 * self.obj.end_spring_N_m[1])
         x = np.zeros(N_STATE)
         x[0:2], x[2:4], x[4], x[5] = qa, qb, mid[0], mid[1] - sag
         return x
@@ -165,8 +172,7 @@ class Plant:
             e += 0.5 * float(w @ mass_matrix(arm, q) @ w) + potential_energy(arm, q)
             p = tip(arm, q)
             d = p - x[4:6]
-            e += 0.5 * (
-                self.obj.stiffness_N_m[0] * d[0] ** 2 + self.obj.stiffness_N_m[1] * d[1] ** 2
-            )
+            ke = self.obj.end_spring_N_m
+            e += 0.5 * (ke[0] * d[0] ** 2 + ke[1] * d[1] ** 2)
         m = self.obj.mass_kg
         return e + 0.5 * m * float(x[10:12] @ x[10:12]) + m * GRAVITY_M_S2 * float(x[5])
