@@ -65,6 +65,27 @@ def _add_run(sub) -> None:
         help="interp: the paper's target interpolation; feedforward: galvo inverse "
         "model with prediction (default)",
     )
+    p.add_argument(
+        "--split",
+        choices=("spline", "optimized", "lowpass"),
+        default="spline",
+        dest="split_method",
+        help="spline: cubic spline through the knots (the paper); optimized: "
+        "field-aware knots for the fastest plan; lowpass: filter split",
+    )
+    p.add_argument(
+        "--cutoff",
+        type=float,
+        default=None,
+        metavar="MM",
+        help="lowpass cut-off wavelength in mm (default: from the field)",
+    )
+    p.add_argument(
+        "--max-speed",
+        action="store_true",
+        help="also find the highest speed cap that works (field, galvo limits, "
+        "error within 0.1 mm), re-splitting at each speed",
+    )
     p.add_argument("--no-voltage-limit", action="store_true", help="do not clip galvo commands")
     p.add_argument("--no-quantization", action="store_true", help="ideal macro encoders")
     p.add_argument("--grid-step", type=float, default=1e-3, metavar="M", help="ΔS (default 1 mm)")
@@ -114,16 +135,27 @@ def cmd_run(args: argparse.Namespace) -> int:
         micro_mode=args.micro_mode,
         voltage_limit=not args.no_voltage_limit,
         encoder_quantization=not args.no_quantization,
+        split_method=args.split_method,
+        lowpass_cutoff_m=None if args.cutoff is None else args.cutoff / 1e3,
     )
     res = run(
         Design(contour, knots, robot, opts),
         progress=_progress_printer(sys.stderr.isatty() and not args.quiet),
     )
+    summary = dict(res.summary)
+    if args.max_speed:
+        from .autosplit import max_feasible_speed
+
+        found = max_feasible_speed(contour, robot, opts, knots)
+        summary["max_feasible_speed_m_s"] = found.speed_m_s
+        summary["max_feasible_speed_status"] = found.status
+        if not args.quiet:
+            print(found.message)
     if res.traj is not None:
         _write(args.out, trajectory_csv(res.traj))
     if res.sim is not None:
         _write(args.sim_out, simulation_csv(res.sim))
-    _write(args.summary, summary_json(res.summary))
+    _write(args.summary, summary_json(summary))
     if not res.ok:
         raise UsageError(f"{res.status}: {res.message}")
     if not args.quiet:
@@ -139,10 +171,52 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_montecarlo(sub) -> None:
+    p = sub.add_parser("montecarlo", help="error percentiles under model mismatch")
+    p.add_argument("contour", help="contour file (CSV, SVG or DXF)")
+    p.add_argument("--runs", type=int, default=200, help="number of perturbed plants")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--macro", type=float, default=0.2, help="± share on D11, D12, D22 (0.2)")
+    p.add_argument("--galvo", type=float, default=0.1, help="± share on the galvo model (0.1)")
+    p.add_argument("--micro-mode", choices=("interp", "feedforward"), default="feedforward")
+    p.add_argument("--speed", type=_speed, default=0.53, metavar="M_PER_S|none")
+    p.add_argument("--planner", choices=("paper", "optimal"), default="paper")
+    p.add_argument("--summary", help="percentiles JSON")
+    p.set_defaults(func=cmd_montecarlo)
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    import json
+
+    from .contour_io import load_contour
+    from .montecarlo import Mismatch, monte_carlo_design
+    from .pipeline import Design, PlanOptions
+
+    if not 1 <= args.runs <= 100_000:
+        raise UsageError("--runs must lie between 1 and 100000")
+    if not (0 <= args.macro < 1 and 0 <= args.galvo < 1):
+        raise UsageError("--macro and --galvo are shares between 0 and 1")
+    contour = load_contour(args.contour)
+    opts = PlanOptions(planner=args.planner, speed_cap=args.speed, micro_mode=args.micro_mode)
+    res = monte_carlo_design(
+        Design(contour, None, load_robot(), opts),
+        n_runs=args.runs,
+        seed=args.seed,
+        mismatch=Mismatch(args.macro, args.galvo),
+    )
+    if res.status != "ok":
+        raise UsageError(f"{res.status}: {res.message}")
+    s = res.summary()
+    _write(args.summary, json.dumps(s, indent=2) + "\n")
+    print(", ".join(f"{k} {v:.4g}" for k, v in s.items()))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="mmlib", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_run(sub)
+    _add_montecarlo(sub)
     try:
         from .dualarm import cli as dual_cli
     except ImportError:  # the dual-arm package is optional at import time

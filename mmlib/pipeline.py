@@ -24,6 +24,7 @@ from .split import EndCondition, Spline, SplitError, micro_residual, split_conto
 
 Progress = Callable[[float], None]
 PLANNERS = ("paper", "optimal")
+SPLIT_METHODS = ("spline", "optimized", "lowpass")
 # the folded arm is singular at radius |l1 − l2|: keep the contour this far outside it
 DEAD_ZONE_MARGIN_M = 0.05
 
@@ -42,6 +43,8 @@ class PlanOptions:
     encoder_quantization: bool = True  # macro encoders at 20 bits per turn
     field_margin_m: float = 0.0  # the split must keep P − P_M this far inside the field
     with_baseline: bool = False  # also simulate the unsplit baseline (for comparison plots)
+    split_method: str = "spline"  # spline (knots) | optimized (field-aware knots) | lowpass
+    lowpass_cutoff_m: float | None = None  # lowpass cut-off wavelength; None: from the field
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
@@ -49,6 +52,14 @@ class PlanOptions:
         if self.end is not None:
             EndCondition(self.end)
         MicroMode(self.micro_mode)
+        if self.split_method not in SPLIT_METHODS:
+            raise ValueError(
+                f"unknown split method {self.split_method!r}: use {', '.join(SPLIT_METHODS)}"
+            )
+        if self.lowpass_cutoff_m is not None and not (
+            1e-4 <= self.lowpass_cutoff_m <= 10 and math.isfinite(self.lowpass_cutoff_m)
+        ):
+            raise ValueError("lowpass cut-off must lie between 0.1 mm and 10 m")
         if self.speed_cap is not None and not (
             self.speed_cap > 0 and math.isfinite(self.speed_cap)
         ):
@@ -174,6 +185,32 @@ def default_knots(contour: Contour, robot: RobotParams) -> np.ndarray:
     return auto_knots(contour, min(robot.micro.field_half_m))
 
 
+def make_split(design: Design) -> tuple[Spline, np.ndarray]:
+    """P_M and its knots for the design's split method (raises SplitError/ValueError when bad)."""
+    opt, robot, contour = design.options, design.robot, design.contour
+    if not opt.split:
+        spline = unsplit(contour)
+        return spline, spline.knots_s
+    if opt.split_method == "lowpass":
+        from .split_lowpass import default_cutoff, lowpass_split
+
+        cut = opt.lowpass_cutoff_m or default_cutoff(robot.micro.field_half_m, contour)
+        spline = lowpass_split(contour, cut)
+        return spline, spline.knots_s
+    if design.knots_s is not None:
+        knots = np.asarray(design.knots_s, dtype=float)
+    elif opt.split_method == "optimized":
+        from .autosplit import optimize_knots  # imports this module: import when needed
+
+        found = optimize_knots(contour, robot, opt, margin_m=max(opt.field_margin_m, 1e-3))
+        if found.knots_s is None:
+            raise SplitError(found.message)
+        knots = found.knots_s
+    else:
+        knots = default_knots(contour, robot)
+    return split_contour(contour, knots, opt.end), knots
+
+
 def _plan(pd, options: PlanOptions) -> PlanResult:
     if options.planner == "optimal":
         from .planner_optimal import plan_optimal
@@ -200,12 +237,7 @@ def run(design: Design, progress: Progress | None = None) -> PipelineResult:
     report(0.0)
     # --- knots and split -------------------------------------------------------------------
     try:
-        if opt.split:
-            knots = default_knots(contour, robot) if design.knots_s is None else design.knots_s
-            spline = split_contour(contour, knots, opt.end)
-        else:
-            spline = unsplit(contour)
-            knots = spline.knots_s
+        spline, knots = make_split(design)
     except (SplitError, ContourError, ValueError) as e:
         tm["split"] = (time.perf_counter() - t0) * 1e3
         return done("invalid", str(e))
@@ -304,6 +336,11 @@ def make_summary(res: PipelineResult) -> dict[str, Any]:
         "n_knots": len(res.knots_s) if res.knots_s is not None else 0,
         "planner": opt.planner,
         "split": opt.split,
+        "split_method": opt.split_method if opt.split else None,
+        "lowpass_cutoff_m": opt.lowpass_cutoff_m,
+        "field_used": _r(res.field_check.max_offset_m / (field_mm / 1e3))
+        if res.field_check is not None
+        else None,
         "end_condition": (res.spline.end.value if res.spline is not None and opt.split else None),
         "micro_mode": opt.micro_mode if opt.split else None,
         "voltage_limit": opt.voltage_limit,

@@ -169,3 +169,45 @@ def test_console_script_runs():
         timeout=60,
     )
     assert p.returncode == 2 and p.stderr.count("\n") == 1
+
+
+def test_split_methods_and_max_speed(tmp_path, capsys):
+    for method in ("lowpass", "optimized"):
+        code, out, err = run_cli(
+            ["run", REF_CONTOUR, "--split", method, "--summary", tmp_path / f"{method}.json"],
+            capsys,
+        )
+        assert code == 0, err
+        s = json.loads((tmp_path / f"{method}.json").read_text())
+        assert s["split_method"] == method and s["max_err_mm"] < 0.5 and s["field_used"] <= 1
+    code, out, err = run_cli(
+        ["run", REF_CONTOUR, "--speed", "3", "--max-speed", "--summary", tmp_path / "m.json"],
+        capsys,
+    )
+    s = json.loads((tmp_path / "m.json").read_text())
+    assert 0.5 < s["max_feasible_speed_m_s"] < 3 and s["max_feasible_speed_status"] == "reduced"
+
+
+def test_montecarlo_command(tmp_path, capsys):
+    code, out, err = run_cli(["run", REF_CONTOUR, "--summary", tmp_path / "nominal.json"], capsys)
+    code, out, err = run_cli(
+        [
+            "montecarlo",
+            REF_CONTOUR,
+            "--runs",
+            "4",
+            "--macro",
+            "0",
+            "--galvo",
+            "0",
+            "--summary",
+            tmp_path / "mc.json",
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    s = json.loads((tmp_path / "mc.json").read_text())
+    nominal = json.loads((tmp_path / "nominal.json").read_text())["max_err_mm"]
+    assert abs(s["p50_mm"] - nominal) < 1e-6 and abs(s["max_mm"] - nominal) < 1e-6
+    code, out, err = run_cli(["montecarlo", REF_CONTOUR, "--runs", "0"], capsys)
+    assert code == 2 and "runs" in err
