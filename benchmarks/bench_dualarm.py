@@ -1,12 +1,15 @@
 """Benchmark of the dual-arm simulation: the 2 s scenario (target <= 1 s) and the Fig. 4 grid of
 5 masses x 5 stiffnesses x 2 controls on both cores (target <= 30 s).
 
-    python benchmarks/bench_dualarm.py [--repeats 5]
+    python benchmarks/bench_dualarm.py [--repeats 5] [--grid-repeats 3]
+
+The machine is shared: medians are reported together with os.getloadavg() before and after.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -16,8 +19,10 @@ from mmlib.dualarm import DualArmParams, run_grid, simulate
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--grid-repeats", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
+    print("load average before: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     times = []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
@@ -27,13 +32,18 @@ def main() -> int:
     ok = "OK" if med <= 1 else "MISSED"
     print(f"scenario 2 s, K=1e5, coupled: median {med:.3f} s over {args.repeats} runs")
     print(f"  (min {min(times):.3f} s, max {max(times):.3f} s); target <= 1 s: {ok}")
-    t0 = time.perf_counter()
-    res = run_grid(workers=args.workers)
-    dt = time.perf_counter() - t0
+    gt = []
+    for _ in range(args.grid_repeats):
+        t0 = time.perf_counter()
+        res = run_grid(workers=args.workers)
+        gt.append(time.perf_counter() - t0)
+    dt = statistics.median(gt)
     n = res.max_rel_err_mm.size
     print(f"Fig. 4 grid {len(res.masses_kg)} masses x {len(res.stiffnesses_N_m)} stiffnesses x "
-          f"{len(res.controls)} controls = {n} runs on {args.workers} workers: {dt:.1f} s; "
+          f"{len(res.controls)} controls = {n} runs on {args.workers} workers: median {dt:.1f} s "
+          f"over {len(gt)} (min {min(gt):.1f}, max {max(gt):.1f}); "
           f"target <= 30 s: {'OK' if dt <= 30 else 'MISSED'}")  # fmt: skip
+    print("load average after: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     return 0
 
 

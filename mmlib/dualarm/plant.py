@@ -137,7 +137,7 @@ class Plant:
         h2, h6 = 0.5 * h, h / 6.0
         ca, cb, o = self._ca, self._cb, self._o
         t = (float(tau[0]), float(tau[1]), float(tau[2]), float(tau[3]))
-        s = tuple(map(float, x))
+        s = tuple(x.tolist())
         for _ in range(n_steps):
             k1 = _deriv(s, t, ca, cb, o)
             k2 = _deriv(tuple([a + h2 * b for a, b in zip(s, k1, strict=True)]), t, ca, cb, o)
@@ -151,15 +151,13 @@ class Plant:
 
     def gripper_forces(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forces f_a, f_b (N) the grippers apply to the object (eq 2.2)."""
-        ya, za, vya, vza, *_ = _arm_terms(self._ca, *map(float, (x[0], x[1], x[6], x[7])))
-        yb, zb, vyb, vzb, *_ = _arm_terms(self._cb, *map(float, (x[2], x[3], x[8], x[9])))
+        s = x.tolist()  # plain floats: numpy scalars are slow in this per-sample call
+        ya, za, vya, vza, *_ = _arm_terms(self._ca, s[0], s[1], s[6], s[7])
+        yb, zb, vyb, vzb, *_ = _arm_terms(self._cb, s[2], s[3], s[8], s[9])
         _, ky, kz, cy, cz = self._o
-        fa = np.array(
-            [ky * (ya - x[4]) + cy * (vya - x[10]), kz * (za - x[5]) + cz * (vza - x[11])]
-        )
-        fb = np.array(
-            [ky * (yb - x[4]) + cy * (vyb - x[10]), kz * (zb - x[5]) + cz * (vzb - x[11])]
-        )
+        oy, oz, voy, voz = s[4], s[5], s[10], s[11]
+        fa = np.array([ky * (ya - oy) + cy * (vya - voy), kz * (za - oz) + cz * (vza - voz)])
+        fb = np.array([ky * (yb - oy) + cy * (vyb - voy), kz * (zb - oz) + cz * (vzb - voz)])
         return fa, fb
 
     def energy(self, x: np.ndarray) -> float:
