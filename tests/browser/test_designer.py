@@ -70,6 +70,25 @@ def download(page, button: str):
     return d.value
 
 
+def test_readme_screenshot(server, browser, tmp_path):
+    """Runs first, alone in the browser: the README's screenshot (to docs/figures when
+    MMDESIGNER_SCREENSHOT=1)."""
+    from .harness import open_tab
+
+    page = open_tab(browser, server.port, 1600, 1000)
+    page.get_by_role("button", name="Play").click()
+    page.wait_for_timeout(2500)  # a picture, not a check: let the arm move along P
+    page.get_by_role("button", name="Pause").click()
+    out = tmp_path / "designer.png"
+    page.screenshot(path=str(out))
+    page.close()
+    assert out.stat().st_size > 10_000
+    if os.environ.get("MMDESIGNER_SCREENSHOT") == "1":
+        dest = ROOT / "docs" / "figures" / "designer.png"
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(out, dest)
+
+
 def test_opens_with_default_result(page):
     st = status(page)
     assert st["status"] == "ok"
@@ -97,17 +116,6 @@ def test_moving_a_knot_updates_the_plots(page):
         timeout=10_000,
     )
     assert abs(float(inp.input_value()) - (s0 + 20.0)) < 1e-6
-
-
-def test_uploading_a_csv_contour_changes_the_result(page):
-    before = status(page)
-    page.locator("input[type=file]").first.set_input_files(
-        files=[{"name": "square.csv", "mimeType": "text/csv", "buffer": SQUARE_CSV}]
-    )
-    after = wait_result(page, int(before["gen"]))
-    assert abs(float(after["lengthM"]) - 0.8) < 1e-9  # 4 × 200 mm, closed
-    assert after["status"] in ("ok", "field")
-    assert after["maxErrMm"] != before["maxErrMm"]
 
 
 def test_export_trajectory_csv_columns_and_values(page):
@@ -171,45 +179,40 @@ def test_save_and_load_design(page):
     assert back["maxErrMm"] == before["maxErrMm"]
 
 
-def test_two_tabs_do_not_interfere(server, browser):
+def test_uploading_a_csv_contour_changes_the_result(page):
+    before = status(page)
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "square.csv", "mimeType": "text/csv", "buffer": SQUARE_CSV}]
+    )
+    after = wait_result(page, int(before["gen"]))
+    assert abs(float(after["lengthM"]) - 0.8) < 1e-9  # 4 × 200 mm, closed
+    assert after["status"] in ("ok", "field")
+    assert after["maxErrMm"] != before["maxErrMm"]
+
+
+def test_two_tabs_do_not_interfere(server, browser, page):
     from .harness import open_tab
 
-    a = open_tab(browser, server.port)
-    b = open_tab(browser, server.port)
+    a = page  # the module's tab (now on the uploaded square)
+    b = open_tab(browser, server.port, 900, 650)
     try:
         sa, sb = status(a), status(b)
-        b.locator("input[type=file]").first.set_input_files(
-            files=[{"name": "square.csv", "mimeType": "text/csv", "buffer": SQUARE_CSV}]
-        )
-        sb2 = wait_result(b, int(sb["gen"]))
-        assert abs(float(sb2["lengthM"]) - 0.8) < 1e-9
+        assert abs(float(sb["lengthM"]) - 0.730868) < 1e-5  # a new tab opens on the reference
         set_number(
             a,
             "Knot s (mm)",
             round(float(a.get_by_label("Knot s (mm)", exact=True).input_value()) + 5, 3),
         )
         sa2 = wait_result(a, int(sa["gen"]))
-        assert abs(float(sa2["lengthM"]) - 0.730868) < 1e-5  # A kept its contour
-        assert status(b) == sb2  # B saw nothing of A's change
-        assert status(a)["gen"] == sa2["gen"]
+        assert abs(float(sa2["lengthM"]) - 0.8) < 1e-9
+        set_number(
+            b,
+            "Knot s (mm)",
+            round(float(b.get_by_label("Knot s (mm)", exact=True).input_value()) + 7, 3),
+        )
+        sb2 = wait_result(b, int(sb["gen"]))
+        assert abs(float(sb2["lengthM"]) - 0.730868) < 1e-5  # B kept its own contour
+        assert status(a) == sa2  # A saw nothing of B's change
+        assert len(server.tabs) == 2
     finally:
-        a.close()
         b.close()
-
-
-def test_readme_screenshot(server, browser, tmp_path):
-    """Takes the README's screenshot; written to docs/figures when MMDESIGNER_SCREENSHOT=1."""
-    from .harness import open_tab
-
-    page = open_tab(browser, server.port, 1600, 1000)
-    page.get_by_role("button", name="Play").click()
-    page.wait_for_timeout(2500)  # a picture, not a check: let the arm move along P
-    page.get_by_role("button", name="Pause").click()
-    out = tmp_path / "designer.png"
-    page.screenshot(path=str(out))
-    page.close()
-    assert out.stat().st_size > 10_000
-    if os.environ.get("MMDESIGNER_SCREENSHOT") == "1":
-        dest = ROOT / "docs" / "figures" / "designer.png"
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(out, dest)
