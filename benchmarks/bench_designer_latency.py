@@ -16,7 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests.browser.harness import chromium, designer, open_tab, status  # noqa: E402
+from tests.browser.harness import chromium, designer, open_tab, status
 
 JS_MEASURE = """
 async ([label, value]) => {
