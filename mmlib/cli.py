@@ -88,6 +88,11 @@ def _add_run(sub) -> None:
     )
     p.add_argument("--no-voltage-limit", action="store_true", help="do not clip galvo commands")
     p.add_argument("--no-quantization", action="store_true", help="ideal macro encoders")
+    p.add_argument(
+        "--galvo-feedback",
+        action="store_true",
+        help="close an outer loop on the mirrors' angle sensors (feedforward mode)",
+    )
     p.add_argument("--grid-step", type=float, default=1e-3, metavar="M", help="ΔS (default 1 mm)")
     p.add_argument("--alpha", type=float, default=None, help="planning reserve α (default 0.8)")
     p.add_argument("--robot", default=str(DEFAULT_ROBOT_FILE), help="robot description (TOML)")
@@ -137,6 +142,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         encoder_quantization=not args.no_quantization,
         split_method=args.split_method,
         lowpass_cutoff_m=None if args.cutoff is None else args.cutoff / 1e3,
+        galvo_feedback=args.galvo_feedback,
     )
     res = run(
         Design(contour, knots, robot, opts),
@@ -181,6 +187,9 @@ def _add_montecarlo(sub) -> None:
     p.add_argument("--micro-mode", choices=("interp", "feedforward"), default="feedforward")
     p.add_argument("--speed", type=_speed, default=0.53, metavar="M_PER_S|none")
     p.add_argument("--planner", choices=("paper", "optimal"), default="paper")
+    p.add_argument(
+        "--galvo-feedback", action="store_true", help="outer loop on the mirrors' angle sensors"
+    )
     p.add_argument("--summary", help="percentiles JSON")
     p.set_defaults(func=cmd_montecarlo)
 
@@ -197,7 +206,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if not (0 <= args.macro < 1 and 0 <= args.galvo < 1):
         raise UsageError("--macro and --galvo are shares between 0 and 1")
     contour = load_contour(args.contour)
-    opts = PlanOptions(planner=args.planner, speed_cap=args.speed, micro_mode=args.micro_mode)
+    opts = PlanOptions(
+        planner=args.planner,
+        speed_cap=args.speed,
+        micro_mode=args.micro_mode,
+        galvo_feedback=args.galvo_feedback,
+    )
     res = monte_carlo_design(
         Design(contour, None, load_robot(), opts),
         n_runs=args.runs,

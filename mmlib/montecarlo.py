@@ -194,6 +194,7 @@ def monte_carlo_design(design, **kw) -> MonteCarloResult:
         micro_mode=MicroMode(o.micro_mode),
         voltage_limit=o.voltage_limit,
         encoder_quantization=o.encoder_quantization,
+        galvo_feedback=o.galvo_feedback,
     )
     return monte_carlo(res.traj, design.robot, sopt, design.contour if o.split else None, **kw)
 

@@ -45,6 +45,7 @@ class PlanOptions:
     with_baseline: bool = False  # also simulate the unsplit baseline (for comparison plots)
     split_method: str = "spline"  # spline (knots) | optimized (field-aware knots) | lowpass
     lowpass_cutoff_m: float | None = None  # lowpass cut-off wavelength; None: from the field
+    galvo_feedback: bool = False  # outer loop on the mirrors' angle sensors (feedforward mode)
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
@@ -271,6 +272,7 @@ def run(design: Design, progress: Progress | None = None) -> PipelineResult:
         micro_mode=MicroMode(opt.micro_mode),
         voltage_limit=opt.voltage_limit,
         encoder_quantization=opt.encoder_quantization,
+        galvo_feedback=opt.galvo_feedback,
     )
     sim = simulate(traj, robot, sopt, target_at=contour.at if opt.split else None)
     tm["simulate"] = (time.perf_counter() - t2) * 1e3
@@ -345,6 +347,7 @@ def make_summary(res: PipelineResult) -> dict[str, Any]:
         "micro_mode": opt.micro_mode if opt.split else None,
         "voltage_limit": opt.voltage_limit,
         "encoder_quantization": opt.encoder_quantization,
+        "galvo_feedback": opt.galvo_feedback,
         "max_planned_tau_Nm": [_r(v, 4) for v in np.max(np.abs(traj.tau), axis=0)]
         if traj is not None
         else None,

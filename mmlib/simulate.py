@@ -39,6 +39,8 @@ class SimOptions:
     encoder_quantization: bool = True  # macro encoders at 2**encoder_bits counts per turn
     substeps: int = 2  # RK4 steps per macro period (error < 1e-12 m against 32, see tests)
     average_ff: bool = True  # eq 24's feedforward averaged over the hold period (False: sampled)
+    galvo_feedback: bool = False  # outer integral loop on the mirror angle sensors (feedforward)
+    galvo_feedback_gain: float = 0.3  # share of the measured angle error added per macro period
 
 
 @dataclass(frozen=True)
@@ -228,6 +230,48 @@ def _galvo_response(u: np.ndarray, up: MicroParams) -> np.ndarray:
     return u0 * up.gain_deg_per_V + lfilter(b, a, u - u0, axis=0)
 
 
+def _galvo_feedback(
+    u_ff: np.ndarray, wanted_k: np.ndarray, true: MicroParams, os_: int, gain: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Close an outer integral loop on the mirrors' angle sensors at the macro period.
+
+    At each t_k the measured angle is compared with the angle wanted there; the integral of the
+    error, in volts, is added to the commands of the coming period. The galvo is linear, so its
+    response to the piecewise-constant correction is superposed on the open-loop response, and the
+    loop itself runs on the exact macro-period discretisation (two states per axis).
+    Returns the commands with the correction and the mirror angles (deg).
+    """
+    theta_ff = _galvo_response(u_ff, true)
+    K = len(wanted_k)
+    b, a = galvo_filter(true)
+    Ad, Bd = _galvo_state_space(true, os_)
+    x = np.zeros((2, 2))  # per axis: (θ, θ̇) of the correction's response
+    c = np.zeros(2)
+    cs = np.empty((K, 2))
+    ki = gain / true.gain_deg_per_V
+    for k in range(K):
+        meas = theta_ff[k * os_] + x[:, 0]
+        c = c + ki * (wanted_k[k] - meas)  # integral of the angle error (deg → V)
+        cs[k] = c
+        x = x @ Ad.T + np.outer(c, Bd)
+    c_micro = np.vstack([np.repeat(cs, os_, axis=0), cs[-1:]])[: len(u_ff)]
+    theta_c = lfilter(b, a, c_micro, axis=0)
+    return u_ff + c_micro, theta_ff + theta_c
+
+
+@functools.lru_cache(maxsize=16)
+def _galvo_state_space(up: MicroParams, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH step over n micro periods of the galvo state (θ, θ̇) for a constant input."""
+    from scipy.linalg import expm
+
+    A = np.array([[0.0, 1.0], [-up.stiffness / up.inertia, -up.damping / up.inertia]])
+    B = np.array([0.0, up.input_coeff / up.inertia])
+    M = np.zeros((3, 3))
+    M[:2, :2], M[:2, 2] = A, B
+    E = expm(M * up.period_s * n)
+    return E[:2, :2], E[:2, 2]
+
+
 def _interp_rows(a: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """Rows of ``a`` at fractional indices (linear; ``a`` is smooth between micro samples)."""
     r = np.clip(rows, 0, len(a) - 1)
@@ -307,7 +351,7 @@ def _micro_commands_feedforward(traj, run, robot, target_at=None) -> np.ndarray:
     dval = (y_n1 - y_n) / h
     u = (up.inertia * ddval + up.damping * dval + up.stiffness * y_ph) / up.input_coeff
     u = u.reshape(-1, 2)
-    return np.vstack([u, u[-1:]])
+    return np.vstack([u, u[-1:]]), y[:, 1]  # commands, and the angles wanted at each t_k
 
 
 def simulate(
@@ -340,18 +384,24 @@ def simulate(
     tau = np.vstack([np.repeat(run.tau, os_, axis=0), run.tau[-1:]])
     if opt.split:
         mode = MicroMode(opt.micro_mode)
+        wanted = None
         if mode is MicroMode.INTERP:
             u = _micro_commands_interp(traj, run, robot, target_at)
         else:
-            u = _micro_commands_feedforward(traj, run, robot, target_at)
+            u, wanted = _micro_commands_feedforward(traj, run, robot, target_at)
         u_sat = 0.0
+        vmax = up.voltage_limit_V if opt.voltage_limit else np.inf
+        u = np.clip(u, -vmax, vmax)
+        if wanted is not None and opt.galvo_feedback:
+            u, theta_m = _galvo_feedback(u, wanted, true.micro, os_, opt.galvo_feedback_gain)
+            u = np.clip(u, -vmax, vmax)  # (the loop saw the unclipped sum: rare, at the limit)
+        else:
+            theta_m = _galvo_response(u, true.micro)
         if opt.voltage_limit:
-            sat = np.abs(u) >= up.voltage_limit_V
-            u_sat = float(np.mean(np.any(sat, axis=1)))
-            u = np.clip(u, -up.voltage_limit_V, up.voltage_limit_V)
+            u_sat = float(np.mean(np.any(np.abs(u) >= up.voltage_limit_V, axis=1)))
         # the mirrors stop at their mechanical range
         lim = true.micro.mirror_limit_deg
-        theta_m = np.clip(_galvo_response(u, true.micro), -lim, lim)
+        theta_m = np.clip(theta_m, -lim, lim)
     else:
         u = np.zeros((len(t), 2))
         theta_m = np.zeros((len(t), 2))

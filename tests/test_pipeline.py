@@ -176,3 +176,16 @@ def test_dead_zone_and_self_intersection_are_named(robot):
     eight = Contour(np.array([[0.8, 0.0], [1.0, 0.2], [1.0, 0.0], [0.8, 0.2]]))
     r = run(Design(eight, None, robot))
     assert r.status == "invalid" and "crosses itself" in r.message and "900.0, 100.0" in r.message
+
+
+def test_galvo_angle_feedback_rejects_a_gain_error(results, robot):
+    """A 10 % galvo gain error costs 0.8 mm open loop; the outer angle loop cuts it 3x or more."""
+    r = results["feedforward"]
+    true = robot.replace(gain_deg_per_V=robot.micro.gain_deg_per_V * 1.1)
+    at = r.design.contour.at
+    open_loop = simulate(r.traj, robot, SimOptions(), target_at=at, plant=true)
+    closed = simulate(r.traj, robot, SimOptions(galvo_feedback=True), target_at=at, plant=true)
+    nominal = simulate(r.traj, robot, SimOptions(galvo_feedback=True), target_at=at)
+    assert open_loop.max_err > 0.5e-3
+    assert closed.max_err < open_loop.max_err / 3
+    assert nominal.max_err < 0.02e-3  # and it costs nothing when the model is right
