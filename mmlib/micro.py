@@ -65,9 +65,9 @@ def plan_trajectory(
     mp, up = robot.macro, robot.micro
     t = micro_times(plan.duration, robot)
     S, Sd, Sdd = plan.sample(t)
-    P = spline.evaluate(S, 0)
+    P, Ps, Pss = spline.derivatives(S)
     theta = ik(P, mp)
-    f_sp, f_sh = path_derivatives(theta, spline.evaluate(S, 1), spline.evaluate(S, 2), mp)
+    f_sp, f_sh = path_derivatives(theta, Ps, Pss, mp)
     omega = f_sp * Sd[:, None]  # eq 10
     alpha = f_sp * Sdd[:, None] + f_sh * (Sd**2)[:, None]
     tau = inverse_dynamics(theta, omega, alpha, mp)  # eq 12

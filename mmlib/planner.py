@@ -151,9 +151,7 @@ def path_dynamics(
     Returns (None, status, message) when the path is unreachable or singular.
     """
     S = grid_for(spline.length, step_m) if S is None else np.asarray(S, dtype=float)
-    P = spline.evaluate(S, 0)
-    Ps = spline.evaluate(S, 1)
-    Pss = spline.evaluate(S, 2)
+    P, Ps, Pss = spline.derivatives(S)
     out = reach_violation(P, mp)
     if np.any(out):
         k = int(np.argmax(out))

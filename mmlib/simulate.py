@@ -141,58 +141,62 @@ def simulate_macro(
     T, os_ = mp.period_s, robot.oversample
     rows = np.arange(0, len(traj.t), os_)
     K = len(rows) - 1
-    th_d = traj.theta[rows].tolist()
-    w_d = traj.omega[rows].tolist()
-    a_d = traj.alpha[rows].tolist()
     # M(θd) θ̈d + c(θd, θ̇d), the planned torque of eq 24, averaged over the coming hold period:
     # sampling it at t_k alone puts a whole period's torque error wherever S̈ jumps mid-period
-    ff = _period_average(traj.tau, os_).tolist() if average_ff else traj.tau[rows].tolist()
-    kp1, kp2 = mp.kp
-    kv1, kv2 = mp.kv
+    ff = _period_average(traj.tau, os_) if average_ff else traj.tau[rows]
+    kp, kv = np.asarray(mp.kp), np.asarray(mp.kv)
     lim1, lim2 = mp.tau_limit_Nm
-    lsb = 2.0 * math.pi / 2**mp.encoder_bits if quantize else 0.0
     n = max(1, int(substeps))
     step = _rk4_stepper(plant or mp, T / n, n)
-    th, w = tuple(th_d[0]), tuple(w_d[0])
-    states = [(*th, *w)]
-    meas: list[tuple[float, float]] = []
-    vel: list[tuple[float, float]] = []
-    taus: list[tuple[float, float]] = []
-    prev = None
+    # eq 24 as τ = base_k − kp θ̂ − kv θ̂̇ with the reference part precomputed; with encoders the
+    # rate is the last difference, which lags by T/2: the reference acceleration's share is added
+    th_d, w_d = traj.theta[rows], traj.omega[rows]
+    if quantize:
+        base = kp * th_d + kv * (w_d - traj.alpha[rows] * T / 2) + ff
+    else:
+        base = kp * th_d + kv * w_d + ff
+    b1, b2 = base[:, 0].tolist(), base[:, 1].tolist()
+    kp1, kp2 = kp.tolist()
+    kv1, kv2 = kv.tolist()
+    x1, x2 = th_d[0].tolist()
+    v1, v2 = w_d[0].tolist()
+    states = [(x1, x2, v1, v2)]
+    meas, vel, taus = [], [], []
+    lsb = 2.0 * math.pi / 2**mp.encoder_bits
+    inv = 1.0 / lsb
+    p1 = p2 = 0.0
     sat = 0
     for k in range(K + 1):
         if quantize:
-            m = (round(th[0] / lsb) * lsb, round(th[1] / lsb) * lsb)
-            # velocity from encoder differences, as a drive computes it; a difference is the
-            # velocity half a period ago, so add the reference acceleration's share of T/2
-            if prev is None:
-                v = w_d[0]
+            m1, m2 = round(x1 * inv) * lsb, round(x2 * inv) * lsb
+            if k == 0:  # no difference yet: the drive starts from the reference rate
+                r1, r2 = (w_d[0] - traj.alpha[0] * T / 2).tolist()  # (base adds the share)
             else:
-                v = (
-                    (m[0] - prev[0]) / T + a_d[k][0] * T / 2,
-                    (m[1] - prev[1]) / T + a_d[k][1] * T / 2,
-                )
+                r1, r2 = (m1 - p1) / T, (m2 - p2) / T
+            p1, p2 = m1, m2
         else:
-            m, v = th, w
-        meas.append(m)
-        vel.append(v)
-        prev = m
+            m1, m2, r1, r2 = x1, x2, v1, v2
+        meas.append((m1, m2))
+        vel.append((r1, r2))
         if k == K:
             break
-        e1, e2 = th_d[k][0] - m[0], th_d[k][1] - m[1]
-        de1, de2 = w_d[k][0] - v[0], w_d[k][1] - v[1]
-        t1 = kp1 * e1 + kv1 * de1 + ff[k][0]  # eq 24
-        t2 = kp2 * e2 + kv2 * de2 + ff[k][1]
-        c1, c2 = min(max(t1, -lim1), lim1), min(max(t2, -lim2), lim2)
-        sat += (c1 != t1) or (c2 != t2)
+        t1 = b1[k] - kp1 * m1 - kv1 * r1  # eq 24
+        t2 = b2[k] - kp2 * m2 - kv2 * r2
+        c1 = lim1 if t1 > lim1 else (-lim1 if t1 < -lim1 else t1)
+        c2 = lim2 if t2 > lim2 else (-lim2 if t2 < -lim2 else t2)
+        if c1 != t1 or c2 != t2:
+            sat += 1
         taus.append((c1, c2))
-        x1, x2, v1, v2 = step(th[0], th[1], w[0], w[1], c1, c2, states)
-        th, w = (x1, x2), (v1, v2)
+        x1, x2, v1, v2 = step(x1, x2, v1, v2, c1, c2, states)
     sub = np.array(states)
+    vel_a = np.array(vel)
+    if quantize:  # report the rate estimate the controller used (difference + T/2 share)
+        vel_a[1:] += traj.alpha[rows][1:] * T / 2
+        vel_a[0] = w_d[0]
     sub_t = np.arange(K * n + 1) * (T / n)
     return MacroRun(
         np.array(meas),
-        np.array(vel),
+        vel_a,
         np.array(taus),
         sub_t,
         sub[:, :2],

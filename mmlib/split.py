@@ -66,6 +66,19 @@ class Spline:
             return np.broadcast_to((M1 - M0) / h, (*S.shape, 2)).copy()
         raise ValueError("order must be 0..3")
 
+    def derivatives(self, S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """P_M, dP_M/dS and d²P_M/dS² at S with one segment search (the hot path of sampling)."""
+        S = np.clip(np.asarray(S, dtype=float), 0.0, self.length)
+        i = self._segment(S)
+        h = (self.S[i] - self.S[i - 1])[..., None]
+        a = (self.S[i][..., None] - S[..., None]) / h
+        b = 1.0 - a
+        M0, M1 = self.M[i - 1], self.M[i]
+        y0, y1 = self.knots_xy[i - 1], self.knots_xy[i]
+        P = a * y0 + b * y1 + h**2 / 6.0 * ((a**3 - a) * M0 + (b**3 - b) * M1)
+        Ps = (y1 - y0) / h + h / 6.0 * ((1 - 3 * a**2) * M0 + (3 * b**2 - 1) * M1)
+        return P, Ps, a * M0 + b * M1
+
     def s_to_S(self, s: np.ndarray) -> np.ndarray:
         """Spline parameter for contour arc length (piecewise linear, s_i ↔ S_i)."""
         return np.interp(s, self.knots_s, self.S)

@@ -144,3 +144,10 @@ def test_tridiagonal_solve_scales_linearly():
     sp = fit_spline(y)
     assert time.perf_counter() - t < 1.0
     np.testing.assert_allclose(sp.evaluate(sp.S), y, atol=1e-9)
+
+
+def test_derivatives_agree_with_evaluate(ref_contour):
+    sp = split_contour(ref_contour, np.array([0, 0.1, 0.24, 0.26, 0.49, 0.51, ref_contour.length]))
+    q = np.linspace(0, sp.length, 777)
+    for order, d in enumerate(sp.derivatives(q)):
+        np.testing.assert_allclose(d, sp.evaluate(q, order), atol=1e-13)
