@@ -51,6 +51,8 @@ def main() -> None:
         d = Design(c, None, robot, PlanOptions(micro_mode=mode))
         full[mode] = monte_carlo_design(d, n_runs=a.runs, **kw)
         print(row(f"{mode}, ±20 % D, ±10 % galvo", full[mode]))
+    d = Design(c, None, robot, PlanOptions(galvo_feedback=True))
+    print(row("feedforward + galvo angle loop", monte_carlo_design(d, n_runs=a.runs, **kw)))
     d = Design(c, None, robot, PlanOptions())
     half = max(2, a.runs // 2)
     for label, mm in (
