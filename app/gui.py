@@ -27,6 +27,7 @@ from mmlib.export import simulation_csv, trajectory_csv
 from mmlib.params import ASSETS_DIR, RobotParams
 from mmlib.pipeline import PlanOptions, run
 
+from .dualarm_tab import DualArmTab
 from .plots import PlotPanel
 from .scene import SceneView
 from .state import (
@@ -124,7 +125,9 @@ class DesignerTab:
             contour, Source("asset", DEFAULT_CONTOUR.name), None, None, default_params(robot)
         )
         self.scene = SceneView(client, robot)
-        self._build_gui()
+        self.tab_group = client.gui.add_tab_group()  # "Macro-micro" | "Dual arm"
+        with self.tab_group.add_tab("Macro-micro", viser.Icon.TARGET):
+            self._build_gui()
         self.worker: Worker[Request, Outcome] = Worker(
             self._compute,
             self._apply,
@@ -138,6 +141,12 @@ class DesignerTab:
         self._contour_changed()
         self._anim = threading.Thread(target=self._animate, daemon=True, name="mm-anim")
         self._anim.start()
+        self.dualarm = DualArmTab(
+            client,
+            self.tab_group,
+            self.plot_panel,
+            ready=lambda: self.worker.last_result is not None,
+        )
 
     # =========================================================================================
     # GUI construction
@@ -212,6 +221,7 @@ class DesignerTab:
         with panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = PlotPanel(gui)
         panel.dock_right()
+        self.plot_panel = panel
         self._wire()
 
     def _wire(self) -> None:
@@ -757,6 +767,7 @@ class DesignerTab:
     def close(self) -> None:
         self._closed = True
         self.worker.close(timeout=0.5)
+        self.dualarm.close()
 
 
 def summary_markdown(s: dict, baseline: Any | None) -> str:
