@@ -1,11 +1,110 @@
-"""The designer's "Dual arm" tab (seed 001): parameters, 3D motion, plots, Fig. 4 study, export."""
+"""The designer's "Dual arm" tab (seed 001): parameters, 3D motion, plots, Fig. 4 study, export.
+
+One :class:`DualArmTab` per browser tab, built by :class:`app.gui.DesignerTab` into its tab group
+and its plot panel. Every handle is the client's own. Two :class:`app.worker.Worker` threads per tab
+keep long work off viser's threads, "latest request wins": one simulates the current parameters
+(≈ 0.5 s), one runs the Fig. 4 study on a process pool (tens of seconds, with progress; Cancel or a
+new Run supersedes it). A failure is a notification; the last good result stays on screen.
+"""
 
 from __future__ import annotations
 
+import html
+import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import viser
+import viser.uplot as uplot
+
+from mmlib.dualarm import CONTROLS, DualArmResult, StudyResult, load_named_arm, simulate
+
+from .dualarm_scene import DualArmScene
+from .dualarm_state import (
+    DEFAULT_GRID,
+    GRIDS,
+    DualArmInputError,
+    DualArmInputs,
+    StudyRequest,
+    run_study,
+    wait_until,
+)
+from .worker import JobResult, Progress, Worker
+
+X_LINEAR = {"x": {"time": False}}
+RATES = ("0.25x", "0.5x", "1x")
+EXPORT_WAIT_S = 30.0
+READY_WAIT_S = 15.0  # the first run waits for the macro-micro tab's first result (CPU share)
+K_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
+JOINTS = ("a2", "a3", "b2", "b3")
+
+
+def _series(label: str, color: str, *, dash: bool = False, width: float = 1.5, points=False):
+    s: dict[str, Any] = {"label": label, "stroke": color, "width": width}
+    if dash:
+        s["dash"] = [6, 4]
+    if points:
+        s["points"] = {"show": True, "size": 5}
+    return uplot.Series(**s)  # type: ignore[typeddict-item]
+
+
+def _f(v: Any, nd: int = 3) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_f(x, nd) for x in v)
+    if isinstance(v, float):
+        return f"{v:.{nd}g}" if abs(v) >= 1e4 else f"{v:.{nd}f}"
+    return str(v)
+
+
+def summary_markdown(res: DualArmResult) -> str:
+    """The run's SPEC §3 summary and the theorem's gain check, as a table."""
+    s, g = res.summary, res.gain_check
+    lim = [float(v) for v in res.tau_limit_Nm]
+    tmax = s["max_abs_tau_Nm"]
+    lo, hi = res.model_error_range
+    sat = np.flatnonzero(np.any(res.saturated, axis=0))
+    rows = [
+        ("control", s["control"]),
+        ("stable", s["stable"]),
+        ("saturated fraction", f"{100 * float(s['saturated_fraction']):.1f} %"),
+        ("saturated joints", ", ".join(JOINTS[i] for i in sat) or "none"),
+        ("max relative error (mm)", s["max_rel_err_mm"]),
+        ("max absolute error (mm)", s["max_abs_err_mm"]),
+        ("max internal force (N)", float(np.nanmax(np.linalg.norm(res.f_int_N, axis=1)))),
+        ("max abs τ a2, a3, b2, b3 (N·m)", ", ".join(f"{v:.0f}" for v in tmax)),  # type: ignore[union-attr]
+        ("τ limits (N·m)", ", ".join(f"{v:.0f}" for v in lim)),
+        ("completed", res.completed),
+        ("gains k̄s, k̄d, C", f"{g.ks:g}, {g.kd:g}, {g.C:g}"),
+        ("γ1 = max ‖Ĥ⁻¹H‖", g.gamma1),
+        ("bounds: k̄s >", g.ks_min),
+        ("bounds: k̄d in", f"({g.kd_min:.1f}, {g.kd_max:.1f})"),
+        ("gains meet the theorem's bounds", g.meets_bounds),
+        ("‖Ĥ − H‖/‖H‖ along the plan", f"{lo:.2f} – {hi:.2f}"),
+    ]
+    return "| | |\n|---|---|\n" + "\n".join(f"| {k} | {_f(v)} |" for k, v in rows)
+
+
+def study_markdown(st: StudyResult) -> str:
+    """Master-slave / coupled ratios of the max relative and absolute errors per (mass, K)."""
+    rr, ra = st.ratio("max_rel_err_mm"), st.ratio("max_abs_err_mm")
+    head = "| m (kg) \\ K (N/m) | " + " | ".join(f"{k:.0e}" for k in st.stiffnesses_N_m) + " |"
+    sep = "|---" * (len(st.stiffnesses_N_m) + 1) + "|"
+    body = [
+        f"| {m:g} | " + " | ".join(f"{rr[i, j]:.2f} / {ra[i, j]:.1f}" for j in range(rr.shape[1]))
+        for i, m in enumerate(st.masses_kg)
+    ]
+    n_unstable = int(np.sum(~st.stable))
+    return (
+        "**master-slave ÷ coupled**, relative / absolute error (> 1: coupled better); "
+        f"{st.stable.size - n_unstable} of {st.stable.size} runs stable\n\n"
+        + "\n".join([head, sep, *body])
+    )
 
 
 class DualArmTab:
@@ -20,8 +119,389 @@ class DualArmTab:
         ready: Callable[[], bool] | None = None,
     ) -> None:
         self.client = client
+        self._ready = ready
+        self._closed = False
+        self._playing = threading.Event()
+        self._shown: DualArmResult | None = None
+        self._study_shown: StudyResult | None = None
+        self._study_req: StudyRequest | None = None
+        self._first = True
+        self.scene = DualArmScene(client, load_named_arm("corke"), load_named_arm("puma760"))
         with tabs.add_tab("Dual arm", viser.Icon.ROBOT):
-            client.gui.add_markdown("Dual-arm carrying (seed 001)")
+            self._build_controls()
+        if plot_panel is not None:
+            with plot_panel.add_tab("Dual-arm plots", viser.Icon.CHART_LINE):
+                self._build_plots()
+        else:
+            with tabs.add_tab("Dual-arm plots", viser.Icon.CHART_LINE):
+                self._build_plots()
+        self.worker: Worker[Any, DualArmResult] = Worker(
+            self._compute, self._apply, name=f"da-worker-{client.client_id}"
+        )
+        self.study_worker: Worker[StudyRequest | None, StudyResult | None] = Worker(
+            self._compute_study,
+            self._apply_study,
+            on_progress=self._on_study_progress,
+            name=f"da-study-{client.client_id}",
+        )
+        self._wire()
+        self._submit()
+        self._anim = threading.Thread(target=self._animate, daemon=True, name="da-anim")
+        self._anim.start()
+
+    # =========================================================================================
+    # GUI
+    # =========================================================================================
+    def _build_controls(self) -> None:
+        gui = self.client.gui
+        d = DualArmInputs()
+        self.status = gui.add_html(self._status_html(0, "running", True))
+        with gui.add_folder("Object and control"):
+            self.i_mass = gui.add_number("Object mass (kg)", d.mass_kg, min=0.01, step=0.5)
+            self.i_k = gui.add_number("Stiffness K (N/m)", d.stiffness_N_m, min=1.0, step=1e4)
+            self.i_T = gui.add_number("Sample period T (ms)", d.period_ms, min=0.1, step=0.5)
+            self.i_v = gui.add_number("Vmax (m/s)", d.vmax_m_s, min=0.001, step=0.005)
+            self.i_err = gui.add_number(
+                "Model error (%)", d.model_error_pct, min=0.0, max=95.0, step=5.0
+            )
+            self.i_ctrl = gui.add_dropdown("Control", CONTROLS, initial_value=d.control)
+        with gui.add_folder("Motion"):
+            self.play = gui.add_button("Play motion", icon=viser.Icon.PLAYER_PLAY)
+            self.pause = gui.add_button("Pause motion", icon=viser.Icon.PLAYER_PAUSE)
+            self.time = gui.add_slider("Motion time (s)", 0.0, 2.0, 0.005, 0.0)
+            self.rate = gui.add_dropdown("Playback rate", RATES, initial_value="0.5x")
+            self.view = gui.add_button("View the dual arm", icon=viser.Icon.CAMERA)
+            self.show3d = gui.add_checkbox("Show the dual arm in 3D", True)
+        with gui.add_folder("Summary (dual arm)"):
+            self.summary = gui.add_markdown("computing…")
+        with gui.add_folder("Fig. 4 study"):
+            self.grid = gui.add_dropdown("Grid", tuple(GRIDS), initial_value=DEFAULT_GRID)
+            self.study_run = gui.add_button("Run Fig. 4 study", icon=viser.Icon.PLAYER_PLAY)
+            self.study_cancel = gui.add_button("Cancel study", icon=viser.Icon.PLAYER_STOP)
+            self.study_status = gui.add_html(self._study_html(0, "idle", "not run yet"))
+            self.study_progress = gui.add_progress_bar(0.0, animated=True, visible=False)
+            self.study_table = gui.add_markdown("")
+        with gui.add_folder("Export (dual arm)"):
+            self.export = gui.add_button("Export dual-arm CSV", icon=viser.Icon.DOWNLOAD)
+
+    def _build_plots(self) -> None:
+        gui = self.client.gui
+        z = np.zeros(2)
+        self.p_err = gui.add_uplot(
+            data=(z, z, z),
+            series=(
+                _series("t (s)", "black"),
+                _series("relative (mm)", "#1f77b4"),
+                _series("absolute (mm)", "#d62728"),
+            ),
+            title="Dual arm: relative and absolute error",
+            scales=X_LINEAR,
+            aspect=1.8,
+        )
+        self.p_force = gui.add_uplot(
+            data=(z, z, z, z),
+            series=(
+                _series("t (s)", "black"),
+                _series("f_y (N)", "#1f77b4"),
+                _series("f_z (N)", "#ff7f0e"),
+                _series("|f| (N)", "#2ca02c", width=2),
+            ),
+            title="Internal force ½(f_a − f_b)",
+            scales=X_LINEAR,
+            aspect=1.8,
+        )
+        self.p_tau = gui.add_uplot(
+            data=(z,) * 7,
+            series=(
+                _series("t (s)", "black"),
+                *(_series(f"τ{j}/limit", c) for j, c in zip(JOINTS, K_COLORS, strict=False)),
+                _series("+limit", "#7f7f7f", dash=True, width=1),
+                _series("−limit", "#7f7f7f", dash=True, width=1),
+            ),
+            title="Joint torques ÷ their limits (±1: saturated)",
+            scales=X_LINEAR,
+            aspect=1.8,
+        )
+        self.fig4_folder = gui.add_folder("Fig. 4 study (coupled vs master-slave)")
+        self.p_fig4_rel = self.p_fig4_abs = None
+        self._make_study_plots(np.asarray(GRIDS[DEFAULT_GRID][1]), None)
+
+    def _make_study_plots(self, ks: np.ndarray, st: StudyResult | None) -> None:
+        """(Re)create the two Fig. 4 charts: one curve per (control, K) against the mass."""
+        gui = self.client.gui
+        for h in (self.p_fig4_rel, self.p_fig4_abs):
+            if h is not None:
+                h.remove()
+        handles = []
+        for what, title in (
+            ("max_rel_err_mm", "Fig. 4: max relative error (mm) vs mass (kg)"),
+            ("max_abs_err_mm", "Fig. 4: max absolute error (mm) vs mass (kg)"),
+        ):
+            series = [_series("m (kg)", "black")]
+            for c, dash in (("coupled", False), ("master-slave", True)):
+                for j, k in enumerate(ks):
+                    series.append(
+                        _series(
+                            f"{c} K={k:.0e}", K_COLORS[j % len(K_COLORS)], dash=dash, points=True
+                        )
+                    )
+            if st is None:
+                data = (np.array([0.0, 1.0]), *[np.zeros(2)] * (len(series) - 1))
+            else:
+                v = getattr(st, what)
+                curves = [v[ci, :, j] for ci in range(len(st.controls)) for j in range(len(ks))]
+                data = (st.masses_kg, *curves)
+            with self.fig4_folder:
+                handles.append(
+                    gui.add_uplot(
+                        data=data,
+                        series=tuple(series),
+                        title=title if st is not None else title + " — press Run Fig. 4 study",
+                        scales=X_LINEAR,
+                        aspect=1.5,
+                    )
+                )
+        self.p_fig4_rel, self.p_fig4_abs = handles
+
+    def _wire(self) -> None:
+        for h in (self.i_mass, self.i_k, self.i_T, self.i_v, self.i_err, self.i_ctrl):
+            h.on_update(self._guard(lambda _e: self._submit()))
+        self.play.on_click(lambda _e: self._playing.set())
+        self.pause.on_click(lambda _e: self._playing.clear())
+        self.time.on_update(lambda _e: self.scene.pose_at(float(self.time.value)))
+        self.view.on_click(lambda _e: self.scene.look())
+        self.show3d.on_update(lambda _e: setattr(self.scene, "visible", self.show3d.value))
+        self.study_run.on_click(self._guard(lambda _e: self._run_study()))
+        self.study_cancel.on_click(self._guard(lambda _e: self._cancel_study()))
+        self.export.on_click(self._guard(lambda _e: self._export()))
+
+    def _guard(self, fn):
+        def cb(event: Any) -> None:
+            if self._closed:
+                return
+            try:
+                fn(event)
+            except ValueError as exc:  # DualArmInputError and the core's own checks
+                self.notify("Cannot use that", str(exc), error=True)
+
+        return cb
+
+    def notify(self, title: str, body: str, *, error: bool = False) -> None:
+        self.client.add_notification(
+            title, body, color="red" if error else "blue", auto_close_seconds=None if error else 6.0
+        )
+
+    def inputs(self) -> DualArmInputs:
+        """The values shown in the GUI (not yet validated)."""
+        return DualArmInputs(
+            mass_kg=self.i_mass.value,
+            stiffness_N_m=self.i_k.value,
+            period_ms=self.i_T.value,
+            vmax_m_s=self.i_v.value,
+            model_error_pct=self.i_err.value,
+            control=self.i_ctrl.value,
+        )
+
+    # =========================================================================================
+    # single run
+    # =========================================================================================
+    def _submit(self) -> None:
+        params = self.inputs().to_params()  # raises DualArmInputError: the last result stays
+        self.worker.submit(params)
+        self.status.content = self._status_html(self._shown_gen(), "running", True)
+
+    def _shown_gen(self) -> int:
+        r = self.worker.last_result
+        return 0 if r is None else r.generation
+
+    def _compute(self, params: Any, progress: Progress) -> DualArmResult:
+        if self._first and self._ready is not None:
+            wait_until(self._ready, progress, READY_WAIT_S)
+        self._first = False
+        progress(0.0)
+        return simulate(params)
+
+    def _apply(self, job: JobResult[DualArmResult]) -> None:
+        if self._closed:
+            return
+        if not job.ok or job.value is None:
+            self.status.content = self._status_html(job.generation, "error", False, job.error)
+            self.notify(
+                "Dual arm: simulation failed",
+                f"{job.error} (the last good result stays on screen)",
+                error=True,
+            )
+            return
+        res = job.value
+        with self.client.atomic():
+            self._update_plots(res)
+            self.scene.show_result(res)
+            self.summary.content = summary_markdown(res)
+            self.time.max = max(self.scene.duration, 1e-3)
+            self.time.step = float(res.params.period_s)
+            self.time.value = 0.0
+            self.status.content = self._status_html(job.generation, "ok", False, res=res)
+        self._shown = res
+        if not res.completed:
+            self.notify(
+                "Dual arm: the run blew up", "the state left its range before 2 s", error=True
+            )
+
+    def _update_plots(self, res: DualArmResult) -> None:
+        t = res.t
+
+        def fin(y: np.ndarray) -> np.ndarray:
+            return np.where(np.isfinite(y), y, 0.0)
+
+        self.p_err.data = (t, fin(res.rel_err_mm), fin(res.abs_err_mm))
+        f = res.f_int_N
+        self.p_force.data = (t, fin(f[:, 0]), fin(f[:, 1]), fin(np.linalg.norm(f, axis=1)))
+        u = res.tau_Nm / res.tau_limit_Nm
+        one = np.ones(len(t))
+        self.p_tau.data = (t, *(fin(u[:, i]) for i in range(4)), one, -one)
+
+    def _status_html(
+        self,
+        gen: int,
+        status: str,
+        busy: bool,
+        note: str | None = None,
+        res: DualArmResult | None = None,
+    ) -> str:
+        s = {} if res is None else res.summary
+        attrs = {
+            "gen": gen,
+            "status": status,
+            "busy": int(busy),
+            "stable": "" if res is None else str(bool(s["stable"])).lower(),
+            "saturated-fraction": s.get("saturated_fraction", ""),
+            "max-rel-err-mm": s.get("max_rel_err_mm", ""),
+            "max-abs-err-mm": s.get("max_abs_err_mm", ""),
+            "stiffness": s.get("stiffness_N_m", ""),
+            "control": s.get("control", ""),
+        }
+        if res is not None:
+            text = (
+                f"{'✓ stable' if s['stable'] else '✗ not stable'} — rel "
+                f"{float(s['max_rel_err_mm']):.3f} mm, abs {float(s['max_abs_err_mm']):.3f} mm, "
+                f"saturated {100 * float(s['saturated_fraction']):.1f} %"
+            )
+        else:
+            text = {"running": "… simulating", "error": "✗ error"}.get(status, status)
+        a = " ".join(f'data-{k}="{html.escape(str(v))}"' for k, v in attrs.items())
+        sub = f"<br><small>{html.escape(note)}</small>" if note else ""
+        return (
+            f'<div id="da-status" {a} style="font-size:0.85em;padding:2px 8px">'
+            f"{html.escape(text)}{sub}</div>"
+        )
+
+    # =========================================================================================
+    # Fig. 4 study
+    # =========================================================================================
+    def _run_study(self) -> None:
+        base = self.inputs().to_params()
+        masses, ks = GRIDS[self.grid.value]
+        req = StudyRequest(base, tuple(masses), tuple(ks))
+        self._study_req = req
+        gen = self.study_worker.submit(req)
+        n = 2 * len(masses) * len(ks)
+        self.study_progress.value = 0.0
+        self.study_progress.visible = True
+        self.study_status.content = self._study_html(gen, "running", f"0 of {n} runs")
+
+    def _cancel_study(self) -> None:
+        if not self.study_worker.busy:
+            return
+        self.study_worker.submit(None)
+
+    def _compute_study(self, req: StudyRequest | None, progress: Progress) -> StudyResult | None:
+        if req is None:
+            return None
+        return run_study(req, progress)
+
+    def _on_study_progress(self, gen: int, frac: float) -> None:
+        req = self._study_req
+        n = 0 if req is None else 2 * len(req.masses_kg) * len(req.stiffnesses_N_m)
+        v = float(np.clip(frac * 100.0, 0.0, 100.0))
+        if abs(v - self.study_progress.value) >= 1.0 or v >= 100.0:
+            self.study_progress.value = v
+            self.study_status.content = self._study_html(
+                gen, "running", f"{round(frac * n)} of {n} runs"
+            )
+
+    def _apply_study(self, job: JobResult[StudyResult | None]) -> None:
+        if self._closed:
+            return
+        self.study_progress.visible = False
+        if not job.ok:
+            self.study_status.content = self._study_html(job.generation, "error", job.error or "")
+            self.notify(
+                "Fig. 4 study failed", f"{job.error} (the last study stays on screen)", error=True
+            )
+            return
+        st = job.value
+        if st is None:
+            keep = "" if self._study_shown is None else " (the last study stays on screen)"
+            self.study_status.content = self._study_html(
+                job.generation, "cancelled", "cancelled" + keep
+            )
+            return
+        with self.client.atomic():
+            self._make_study_plots(st.stiffnesses_N_m, st)
+            self.study_table.content = study_markdown(st)
+            self.study_status.content = self._study_html(
+                job.generation,
+                "done",
+                f"{st.stable.size} runs in {job.elapsed_ms / 1e3:.1f} s",
+                n=st.stable.size,
+            )
+        self._study_shown = st
+
+    @staticmethod
+    def _study_html(gen: int, state: str, note: str, n: int | None = None) -> str:
+        return (
+            f'<div id="da-study-status" data-gen="{gen}" data-state="{html.escape(state)}" '
+            f'data-n="{"" if n is None else n}" style="font-size:0.85em;padding:2px 8px">'
+            f"Study: {html.escape(note)}</div>"
+        )
+
+    # =========================================================================================
+    # export, animation, teardown
+    # =========================================================================================
+    def _export(self) -> None:
+        r = self.worker.wait(timeout=EXPORT_WAIT_S)
+        res = self._shown
+        if res is None:
+            raise DualArmInputError("no dual-arm result to export yet")
+        if r is None or not r.ok:
+            self.notify(
+                "Exporting the last good result",
+                "the newest change has no result; the export is the run shown.",
+            )
+        p = res.params
+        name = f"dualarm_{p.control}_m{p.mass_kg:g}_K{p.stiffness_N_m:g}.csv"
+        self.client.send_file_download(name, res.csv().encode(), save_immediately=True)
+
+    def _animate(self) -> None:
+        last = time.monotonic()
+        while not self._closed:
+            if not self._playing.wait(0.5):
+                last = time.monotonic()
+                continue
+            time.sleep(1 / 30)
+            now = time.monotonic()
+            dt, last = now - last, now
+            dur = self.scene.duration
+            if dur <= 0:
+                continue
+            t = float(self.time.value) + dt * float(self.rate.value.rstrip("x"))
+            try:
+                self.time.value = 0.0 if t > dur else t
+            except Exception:
+                return
 
     def close(self) -> None:
-        pass
+        self._closed = True
+        self._playing.set()
+        self.worker.close(timeout=0.5)
+        self.study_worker.close(timeout=0.5)

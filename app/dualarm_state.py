@@ -1,0 +1,177 @@
+"""The Dual arm tab's inputs and its Fig. 4 study runner (no viser here, so process-pool children
+import only the core).
+
+:class:`DualArmInputs` holds what the user types, in the GUI's units; :meth:`DualArmInputs.to_params`
+turns it into the core's :class:`mmlib.dualarm.DualArmParams` or raises :class:`DualArmInputError`
+naming the first bad value. :func:`run_study` is :func:`mmlib.dualarm.run_grid` with progress and
+cancellation: the ``progress`` callback of :class:`app.worker.Worker` raises
+:class:`app.worker.Superseded` when a newer request waits, and the pool's queued runs are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+
+import numpy as np
+
+from mmlib.dualarm import CONTROLS, DualArmParams, StudyResult, simulate
+from mmlib.dualarm.controller import ControllerParams
+from mmlib.dualarm.study import DEFAULT_MASSES_KG, DEFAULT_STIFFNESSES_N_M
+from mmlib.dualarm.task import TaskParams
+
+MAX_RK4_STEP_S = 1e-3  # the plant's integration step stays ≤ 1 ms whatever the sample period
+MAX_MASS_KG = 1000.0
+MAX_STIFFNESS_N_M = 1e8
+GRIDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
+    "Fig. 4 (5 masses × 5 stiffnesses)": (DEFAULT_MASSES_KG, DEFAULT_STIFFNESSES_N_M),
+    "quick (3 × 3)": ((2.0, 8.0, 14.0), (2.0e4, 6.0e4, 1.0e5)),
+}
+DEFAULT_GRID = next(iter(GRIDS))
+
+
+class DualArmInputError(ValueError):
+    """A value typed in the Dual arm tab that cannot be used; the message names it."""
+
+
+@dataclass(frozen=True)
+class DualArmInputs:
+    """The tab's parameters in GUI units (defaults: the paper's §4 case 1)."""
+
+    mass_kg: float = 11.0
+    stiffness_N_m: float = 1.0e5
+    period_ms: float = 5.0
+    vmax_m_s: float = 0.065
+    model_error_pct: float = 30.0
+    control: str = "coupled"
+
+    def to_params(self) -> DualArmParams:
+        """The core's parameters, or DualArmInputError naming the first bad value."""
+
+        def num(name: str, v: object, lo: float, hi: float, *, lo_open: bool = True) -> float:
+            try:
+                x = float(v)  # type: ignore[arg-type]
+            except (TypeError, ValueError):
+                raise DualArmInputError(f"{name} must be a number, got {v!r}") from None
+            low_ok = x > lo if lo_open else x >= lo
+            if not (math.isfinite(x) and low_ok and x <= hi):
+                side = "(" if lo_open else "["
+                raise DualArmInputError(f"{name} must lie in {side}{lo:g}, {hi:g}], got {x:g}")
+            return x
+
+        m = num("mass (kg)", self.mass_kg, 0.0, MAX_MASS_KG)
+        k = num("stiffness K (N/m)", self.stiffness_N_m, 0.0, MAX_STIFFNESS_N_M)
+        T = num("sample period T (ms)", self.period_ms, 0.0, 100.0) * 1e-3
+        v = num("Vmax (m/s)", self.vmax_m_s, 0.0, 10.0)
+        e = num("model error (%)", self.model_error_pct, 0.0, 95.0, lo_open=False) * 1e-2
+        if self.control not in CONTROLS:
+            raise DualArmInputError(f"control must be one of {', '.join(CONTROLS)}")
+        try:
+            task = TaskParams(vmax_m_s=v)
+        except ValueError as exc:
+            raise DualArmInputError(f"Vmax {v:g} m/s: {exc}") from None
+        substeps = max(5, math.ceil(T / MAX_RK4_STEP_S - 1e-9))
+        try:
+            return DualArmParams(
+                mass_kg=m,
+                stiffness_N_m=k,
+                control=self.control,
+                period_s=T,
+                substeps=substeps,
+                task=task,
+                controller=ControllerParams(model_error=e),
+            )
+        except ValueError as exc:
+            raise DualArmInputError(str(exc)) from None
+
+
+@dataclass(frozen=True)
+class StudyRequest:
+    """One Fig. 4 study: the base parameters and the grid (None: cancel the running study)."""
+
+    base: DualArmParams
+    masses_kg: tuple[float, ...]
+    stiffnesses_N_m: tuple[float, ...]
+    workers: int | None = None
+
+
+def study_job(p: DualArmParams) -> tuple[dict[str, object], float]:
+    """One grid point (runs in a pool process): its summary and the peak internal force (N)."""
+    r = simulate(p)
+    return r.summary, float(np.nanmax(np.linalg.norm(r.f_int_N, axis=1)))
+
+
+def study_jobs(req: StudyRequest) -> list[DualArmParams]:
+    return [
+        req.base.with_(control=c, mass_kg=float(m), stiffness_N_m=float(k))
+        for c in CONTROLS
+        for m in req.masses_kg
+        for k in req.stiffnesses_N_m
+    ]
+
+
+def run_study(
+    req: StudyRequest, progress: Callable[[float], None], *, poll_s: float = 0.2
+) -> StudyResult:
+    """The grid of :func:`mmlib.dualarm.run_grid`, reporting progress after every run and at least
+    every ``poll_s`` (so a Superseded raised by ``progress`` stops it within that time)."""
+    if not req.masses_kg or not req.stiffnesses_N_m:
+        raise DualArmInputError("the study needs at least one mass and one stiffness")
+    jobs = study_jobs(req)
+    workers = req.workers or min(2, os.cpu_count() or 1)
+    out: list[tuple[dict[str, object], float] | None] = [None] * len(jobs)
+    progress(0.0)
+    if workers == 1:
+        for i, j in enumerate(jobs):
+            out[i] = study_job(j)
+            progress((i + 1) / len(jobs))
+    else:
+        # spawn: the server is multi-threaded, and forking a threaded process can deadlock
+        ex = ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        )
+        try:
+            futs: dict[Future, int] = {ex.submit(study_job, j): i for i, j in enumerate(jobs)}
+            pending = set(futs)
+            while pending:
+                done, pending = wait(pending, timeout=poll_s, return_when=FIRST_COMPLETED)
+                for f in done:
+                    out[futs[f]] = f.result()
+                progress(sum(v is not None for v in out) / len(jobs))
+        finally:
+            ex.shutdown(wait=False, cancel_futures=True)
+    return assemble(req, out)  # type: ignore[arg-type]
+
+
+def assemble(req: StudyRequest, out: list[tuple[dict[str, object], float]]) -> StudyResult:
+    shape = (len(CONTROLS), len(req.masses_kg), len(req.stiffnesses_N_m))
+    summaries = tuple(s for s, _ in out)
+
+    def grid(key: str) -> np.ndarray:
+        return np.array([s[key] for s in summaries], dtype=float).reshape(shape)
+
+    return StudyResult(
+        masses_kg=np.asarray(req.masses_kg, float),
+        stiffnesses_N_m=np.asarray(req.stiffnesses_N_m, float),
+        controls=tuple(CONTROLS),
+        max_rel_err_mm=grid("max_rel_err_mm"),
+        max_abs_err_mm=grid("max_abs_err_mm"),
+        max_int_force_N=np.array([f for _, f in out]).reshape(shape),
+        stable=grid("stable").astype(bool),
+        summaries=summaries,
+    )
+
+
+def wait_until(
+    pred: Callable[[], bool], progress: Callable[[float], None], timeout_s: float
+) -> None:
+    """Poll ``pred`` (calling ``progress(0)`` so the wait can be superseded) until true or timeout."""
+    end = time.monotonic() + timeout_s
+    while not pred() and time.monotonic() < end:
+        progress(0.0)
+        time.sleep(0.05)
