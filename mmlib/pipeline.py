@@ -27,6 +27,8 @@ PLANNERS = ("paper", "optimal")
 SPLIT_METHODS = ("spline", "optimized", "lowpass")
 # the folded arm is singular at radius |l1 − l2|: keep the contour this far outside it
 DEAD_ZONE_MARGIN_M = 0.05
+MAX_PATH_LENGTH_M = 50.0  # longer contours are refused before any grid is built on them
+MAX_DURATION_S = 120.0  # plans longer than this (1.2 M micro periods) are not sampled
 
 
 @dataclass(frozen=True)
@@ -236,12 +238,19 @@ def run(design: Design, progress: Progress | None = None) -> PipelineResult:
         return res
 
     report(0.0)
+    if contour.length > MAX_PATH_LENGTH_M:
+        return done(
+            "invalid",
+            f"the contour is {contour.length:.1f} m long, over the limit of "
+            f"{MAX_PATH_LENGTH_M:g} m: split it into shorter contours",
+        )
     # --- knots and split -------------------------------------------------------------------
     try:
         spline, knots = make_split(design)
     except (SplitError, ContourError, ValueError) as e:
         tm["split"] = (time.perf_counter() - t0) * 1e3
-        return done("invalid", str(e))
+        bad = geometry_problem(contour, robot)  # the contour's own fault explains it best
+        return done(*(bad or ("invalid", str(e))))
     knots = np.asarray(knots, dtype=float)
     bad = geometry_problem(contour, robot)
     if bad is not None:
@@ -261,6 +270,17 @@ def run(design: Design, progress: Progress | None = None) -> PipelineResult:
         tm["plan"] = (time.perf_counter() - t1) * 1e3
         return done(
             plan.status.value, plan.message, knots_s=knots, spline=spline, plan=plan, field_check=fc
+        )
+    if plan.duration > MAX_DURATION_S:
+        tm["plan"] = (time.perf_counter() - t1) * 1e3
+        return done(
+            "infeasible",
+            f"the plan takes {plan.duration:.4g} s, over the limit of {MAX_DURATION_S:g} s of "
+            "motion: raise the speed cap, the torque limits or alpha, or shorten the contour",
+            knots_s=knots,
+            spline=spline,
+            plan=plan,
+            field_check=fc,
         )
     traj = plan_trajectory(contour, spline, plan, robot, split=opt.split)
     tm["plan"] = (time.perf_counter() - t1) * 1e3

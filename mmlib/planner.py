@@ -174,7 +174,8 @@ def path_dynamics(
             PlanStatus.SINGULAR,
             (
                 f"macro path passes through a singular pose at S = {S[k] * 1e3:.1f} mm "
-                f"(arm stretched or folded)"
+                "(arm stretched or folded): keep the contour away from the edge of the reach "
+                "and from the base"
             ),
         )
     f_sp, f_sh = path_derivatives(theta, Ps, Pss, mp)
@@ -293,18 +294,22 @@ def plan_paper(
         return fail("the path sets no speed limit and no speed cap was given")
     if x_const <= 1e-12:
         k = int(np.argmin(x_lim))
-        return fail(f"torque limits allow no constant speed at S = {pd.S[k] * 1e3:.1f} mm")
+        return fail(
+            f"torque limits allow no constant speed at S = {pd.S[k] * 1e3:.1f} mm: smooth the "
+            "path there (knots farther apart) or raise the torque limits or alpha"
+        )
     top = np.full(pd.n + 1, x_const)
     xf, kf = _forward(pd, v0**2, top, x_const)
     xb, kb = _backward(pd, vn**2, top, x_const)
     if kf >= 0 or kb >= 0:
         k = kf if kf >= 0 else kb
-        return fail(f"no admissible acceleration at S = {pd.S[k] * 1e3:.1f} mm", xf, xb)
+        msg = f"no admissible acceleration at S = {pd.S[k] * 1e3:.1f} mm within the torque limits"
+        return fail(f"{msg}: smooth the path there or raise the torque limits", xf, xb)
     x = np.minimum(np.minimum(xf, xb), top)
     x[0], x[-1] = v0**2, vn**2
     t = _times(pd.S, x)
     if not np.isfinite(t[-1]):
-        return fail("the speed profile stops inside the path")
+        return fail("the speed profile stops inside the path: the torque limits are too low")
     for arr in (x, xf, xb, t):
         arr.setflags(write=False)
     return PlanResult(
