@@ -400,8 +400,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def check_workers(args: argparse.Namespace) -> None:
+    """Checks shared by batch and sweep: the worker count and the output folder."""
     if args.workers is not None and args.workers < 1:
         raise ValueError("--workers must be at least 1")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a folder: give a folder for the results")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -115,6 +115,18 @@ def _progress_printer(enabled: bool):
     return show
 
 
+def check_outputs(*paths: str | Path | None) -> None:
+    """Refuse, before any work, output paths that cannot be written: a folder or a missing folder."""
+    for p in paths:
+        if not p:
+            continue
+        p = Path(p)
+        if p.is_dir():
+            raise UsageError(f"output {p} is a folder: give a file name")
+        if not p.parent.is_dir():
+            raise UsageError(f"the folder of output {p} does not exist: create it first")
+
+
 def _write(path: str | None, text: str) -> None:
     if path:
         Path(path).write_text(text, encoding="utf-8")
@@ -126,6 +138,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .knots import load_knots
     from .pipeline import Design, PlanOptions, run
 
+    check_outputs(args.out, args.sim_out, args.summary)
     robot = load_robot(args.robot)
     if args.alpha is not None:
         robot = robot.replace(alpha=args.alpha)
@@ -205,6 +218,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         raise UsageError("--runs must lie between 1 and 100000")
     if not (0 <= args.macro < 1 and 0 <= args.galvo < 1):
         raise UsageError("--macro and --galvo are shares between 0 and 1")
+    check_outputs(args.summary)
     contour = load_contour(args.contour)
     opts = PlanOptions(
         planner=args.planner,
@@ -260,11 +274,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ContourError, ValueError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
     except FileNotFoundError as e:
-        msg = f"no such file: {e.filename}"
-    except (IsADirectoryError, PermissionError) as e:
-        msg = f"cannot read {e.filename}: {e.strerror}"
+        msg = f"no such file or folder: {e.filename}"
+    except (IsADirectoryError, NotADirectoryError, PermissionError) as e:
+        msg = f"cannot read or write {e.filename}: {e.strerror}"
     except OSError as e:
-        msg = f"cannot write or read a file: {e}"
+        what = f" {e.filename}" if getattr(e, "filename", None) else ""
+        msg = f"cannot read or write{what}: {e.strerror or e}"
+    except MemoryError:
+        msg = "out of memory: the input is too large; simplify or split it"
     except KeyboardInterrupt:
         sys.stderr.write("mmlib: interrupted\n")
         return 130

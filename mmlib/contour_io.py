@@ -182,7 +182,7 @@ def _sniff(data: bytes) -> str:
 
 def _check_text(data: bytes, what: str) -> None:
     if not data.strip(b"\xef\xbb\xbf \t\r\n\x0b\x0c"):
-        raise ContourError(f"{what} file is empty: it holds no points")
+        raise ContourError(f"{what} file is empty: it holds no points; export the contour again")
     if b"\x00" in data:
         raise ContourError(f"{what} file is binary data, not text: export it as text {what}")
 
@@ -302,7 +302,9 @@ def _svg_unit_m(data: bytes) -> float:
     try:
         root = etree.fromstring(data, parser=etree.XMLParser(**XML_PARSER_OPTIONS))
     except etree.XMLSyntaxError as e:
-        raise ContourError(f"malformed SVG (not valid XML): {str(e).splitlines()[0]}") from None
+        raise ContourError(
+            f"malformed SVG (not valid XML): {str(e).splitlines()[0][:200]}; export it again"
+        ) from None
     tag = etree.QName(root).localname if isinstance(root.tag, str) else str(root.tag)
     if tag != "svg":
         raise ContourError(f"malformed SVG: the root element is <{tag}>, not <svg>")
@@ -343,7 +345,9 @@ def _load_trimesh_path(data: bytes, ftype: str):
         return trimesh.load_path(io.BytesIO(data), file_type=ftype)
     except Exception as e:  # trimesh raises many kinds on bad drawings
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise ContourError(f"malformed {ftype.upper()}: {msg[:200]}") from None
+        raise ContourError(
+            f"malformed {ftype.upper()}: {msg[:200]}; check the file or export it again"
+        ) from None
 
 
 def _arc_polyline(ent, vertices: np.ndarray, tol: float, budget: int) -> np.ndarray:

@@ -361,7 +361,8 @@ def load_knots(
         for k in np.flatnonzero(dist > snap_tol_m)[:1]:
             raise KnotError(
                 f"knot row {k + 1} (line {lines[k]}) is {dist[k] * 1e3:.2f} mm from the contour, "
-                f"farther than the snap tolerance of {snap_tol_m * 1e3:.2f} mm"
+                f"farther than the snap tolerance of {snap_tol_m * 1e3:.2f} mm: move it onto the "
+                "contour"
             )
         if contour.closed and len(s) > 1 and s[-1] < COINCIDE_M:
             s[-1] = L  # the start point given again at the end closes the loop

@@ -150,9 +150,20 @@ def _coerce(cls: type, table: dict) -> object:
 
 
 def load_robot(path: str | Path = DEFAULT_ROBOT_FILE) -> RobotParams:
-    """Load a macro-micro robot description (TOML with ``[macro]`` and ``[micro]`` tables)."""
+    """Load a macro-micro robot description (TOML with ``[macro]`` and ``[micro]`` tables).
+
+    A malformed file or a bad value raises ValueError naming the file and the problem.
+    """
+    name = Path(path).name
     with open(path, "rb") as f:
-        data = tomllib.load(f)
-    macro = _coerce(MacroParams, data.get("macro", {}))
-    micro = _coerce(MicroParams, data.get("micro", {}))
-    return RobotParams(macro, micro)  # type: ignore[arg-type]
+        try:
+            data = tomllib.load(f)
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise ValueError(f"robot file {name} is not valid TOML: {e}") from None
+    try:
+        macro = _coerce(MacroParams, data.get("macro", {}))
+        micro = _coerce(MicroParams, data.get("micro", {}))
+        return RobotParams(macro, micro)  # type: ignore[arg-type]
+    except (TypeError, ValueError, AttributeError) as e:
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ValueError(f"robot file {name}: {msg}") from None

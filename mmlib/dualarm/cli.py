@@ -72,7 +72,10 @@ def params_from_args(args: argparse.Namespace) -> DualArmParams:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate and write the requested files; prints the summary JSON when none is requested."""
+    from ..cli import check_outputs
+
     params = params_from_args(args)
+    check_outputs(args.out, args.summary)
     result = simulate(params)
     text = json.dumps(result.summary, indent=2)
     if args.out is not None:
