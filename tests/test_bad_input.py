@@ -1,0 +1,575 @@
+"""Every kind of bad input to the ``mmlib`` command: exit status 2, one line on stderr that names
+the problem (SPEC §3), no traceback; and no file written outside the paths the user gave.
+
+The cases are a table: an id, a builder that writes the inputs into ``tmp_path`` and returns the
+arguments, and the words the error line must contain (case-insensitive).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from mmlib.cli import main
+from mmlib.params import DEFAULT_ROBOT_FILE
+
+GOOD = "x_mm,y_mm\n750,-200\n1000,-200\n1000,50\n780,-20\n"  # the reference contour
+SVG_NS = "xmlns='http://www.w3.org/2000/svg'"
+DXF_HEAD = "0\nSECTION\n2\nENTITIES\n"
+
+
+def _w(d: Path, name: str, data: str | bytes) -> str:
+    p = d / name
+    p.write_bytes(data if isinstance(data, bytes) else data.encode("utf-8"))
+    return str(p)
+
+
+def _big(d: Path) -> str:
+    p = d / "big.csv"
+    with open(p, "wb") as f:  # sparse: the size check comes before reading
+        f.write(b"x_mm,y_mm\n")
+        f.truncate(20_000_001)
+    return str(p)
+
+
+def _many_points(d: Path) -> str:
+    rows = "".join(f"{800 + i * 1e-3:.3f},{(i % 2) * 1e-3}\n" for i in range(200_001))
+    return _w(d, "many.csv", "x_mm,y_mm\n" + rows)
+
+
+def _spiral(d: Path) -> str:
+    """A spiral of 150 turns inside the reach that never crosses itself: ~750 m long."""
+    n = 150 * 360
+    rows = []
+    for i in range(n):
+        a = math.radians(i)
+        r = 0.3 + 1.0 * i / n
+        rows.append(f"{r * math.cos(a):.7f},{r * math.sin(a):.7f}\n")
+    return _w(d, "spiral.csv", "x_m,y_m\n" + "".join(rows))
+
+
+def _robot(d: Path, old: str, new: str) -> str:
+    text = DEFAULT_ROBOT_FILE.read_text(encoding="utf-8")
+    assert old in text
+    return _w(d, "robot.toml", text.replace(old, new))
+
+
+def _run(d: Path, name: str, data: str | bytes, *extra: str) -> list[str]:
+    return ["run", _w(d, name, data), *extra]
+
+
+Builder = Callable[[Path], list[str]]
+# (id, builder, words the stderr line must contain)
+CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
+    # --- the contour file itself ---------------------------------------------------------------
+    ("empty file", lambda d: _run(d, "e.csv", b""), ("empty",)),
+    ("blank lines only", lambda d: _run(d, "b.csv", "\n \n\t\n"), ("empty",)),
+    ("comments only", lambda d: _run(d, "c.csv", "# nothing\n"), ("header",)),
+    ("binary data", lambda d: _run(d, "bin.csv", bytes(range(256))), ("binary",)),
+    (
+        "not UTF-8",
+        lambda d: _run(d, "l.csv", "x_mm,y_mm\n800,0\n9\xe9,0\n".encode("latin-1")),
+        ("utf-8",),
+    ),
+    ("wrong header", lambda d: _run(d, "h.csv", "x,y\n800,0\n900,0\n"), ("header", "x_mm,y_mm")),
+    ("no header", lambda d: _run(d, "n.csv", "800,0\n900,0\n"), ("header must come first",)),
+    ("header only", lambda d: _run(d, "ho.csv", "x_mm,y_mm\n"), ("no points",)),
+    ("three columns", lambda d: _run(d, "3.csv", "x_mm,y_mm\n800,0,1\n"), ("expected 2 values",)),
+    ("not a number", lambda d: _run(d, "t.csv", "x_mm,y_mm\n800,abc\n"), ("not a number",)),
+    (
+        "NaN",
+        lambda d: _run(d, "nan.csv", "x_mm,y_mm\n800,0\nnan,10\n900,0\n"),
+        ("line 3", "nan", "finite"),
+    ),
+    ("inf", lambda d: _run(d, "inf.csv", "x_mm,y_mm\n800,0\n900,-inf\n"), ("line 3", "finite")),
+    (
+        "huge coordinate",
+        lambda d: _run(d, "u.csv", "x_mm,y_mm\n1e9,0\n800,0\n"),
+        ("from the base", "units"),
+    ),
+    ("one point", lambda d: _run(d, "1.csv", "x_mm,y_mm\n800,0\n"), ("fewer than 2 distinct",)),
+    (
+        "one point repeated",
+        lambda d: _run(d, "r.csv", "x_mm,y_mm\n800,0\n800,0\n800,0\n"),
+        ("fewer than 2 distinct",),
+    ),
+    (
+        "closed with two points",
+        lambda d: _run(d, "c2.csv", "x_mm,y_mm\n800,0\n900,0\n800,0\n800,0\n"),
+        ("fewer than 3 distinct",),
+    ),
+    (
+        "repeated point retraces",
+        lambda d: _run(d, "bt.csv", "x_mm,y_mm\n800,0\n900,0\n800,0\n"),
+        ("crosses itself",),
+    ),
+    (
+        "self-intersection",
+        lambda d: _run(d, "x.csv", "x_mm,y_mm\n800,0\n1000,200\n1000,0\n800,200\n"),
+        ("crosses itself", "900.0, 100.0"),
+    ),
+    (
+        "outside the reach",
+        lambda d: _run(d, "far.csv", "x_mm,y_mm\n1500,0\n1600,0\n"),
+        ("outside the arm's reach", "1390.6"),
+    ),
+    (
+        "dead zone",
+        lambda d: _run(d, "dz.csv", "x_mm,y_mm\n-200,10\n200,10\n"),
+        ("dead zone", "base"),
+    ),
+    (
+        "singular pose",
+        lambda d: _run(d, "sg.csv", "x_mm,y_mm\n1000,0\n1390.5999,0\n"),
+        ("singular", "reach"),
+    ),
+    (
+        "micro field exceeded",
+        lambda d: _run(d, "f.csv", GOOD, "--knots", _w(d, "k.csv", "s_m\n0\n")),
+        ("field", "add knots"),
+    ),
+    (
+        "torque-infeasible (alpha)",
+        lambda d: _run(d, "ti.csv", GOOD, "--alpha", "1e-14"),
+        ("infeasible", "torque"),
+    ),
+    (
+        "torque-infeasible (robot)",
+        lambda d: _run(d, "tr.csv", GOOD, "--robot", _robot(d, "[200.0, 60.0]", "[1e-12, 1e-12]")),
+        ("infeasible", "torque"),
+    ),
+    (
+        "plan far too slow",
+        lambda d: _run(d, "sl.csv", GOOD, "--alpha", "1e-6"),
+        ("infeasible", "over the limit of 120 s"),
+    ),
+    (
+        "plan far too slow (optimal)",
+        lambda d: _run(d, "so.csv", GOOD, "--alpha", "1e-14", "--planner", "optimal"),
+        ("infeasible",),
+    ),
+    ("contour too long", lambda d: ["run", _spiral(d)], ("over the limit of 50 m",)),
+    ("oversized file", lambda d: ["run", _big(d)], ("over the limit of 20,000,000 bytes",)),
+    ("too many points", lambda d: ["run", _many_points(d)], ("more than 200,000 points",)),
+    ("missing file", lambda d: ["run", str(d / "missing.csv")], ("not found",)),
+    ("a folder", lambda d: ["run", str(d)], ("not a file",)),
+    ("unknown file type", lambda d: _run(d, "c.txt", GOOD), ("unknown contour file type", ".csv")),
+    # --- drawings ------------------------------------------------------------------------------
+    (
+        "SVG not XML",
+        lambda d: _run(d, "a.svg", f"<svg {SVG_NS}><path d='M 0 0 L"),
+        ("malformed svg",),
+    ),
+    (
+        "SVG bad path data",
+        lambda d: _run(d, "b.svg", f"<svg {SVG_NS}><path d='M 0 0 Q Z 5'/></svg>"),
+        ("malformed svg",),
+    ),
+    ("SVG root not svg", lambda d: _run(d, "c.svg", "<html><body/></html>"), ("not <svg>",)),
+    (
+        "SVG with entities",
+        lambda d: _run(
+            d,
+            "e.svg",
+            "<?xml version='1.0'?><!DOCTYPE svg ["
+            "<!ENTITY x SYSTEM 'file:///etc/passwd'>]><svg>&x;</svg>",
+        ),
+        ("entities",),
+    ),
+    (
+        "SVG without paths",
+        lambda d: _run(d, "n.svg", f"<svg {SVG_NS}><text>hi</text></svg>"),
+        ("no lines, arcs or curves",),
+    ),
+    ("SVG empty", lambda d: _run(d, "z.svg", b""), ("empty",)),
+    (
+        "DXF bad number",
+        lambda d: _run(d, "a.dxf", DXF_HEAD + "0\nLINE\n10\nabc\n0\nENDSEC\n"),
+        ("malformed dxf",),
+    ),
+    ("DXF without ENTITIES", lambda d: _run(d, "b.dxf", "hello world\n"), ("no entities section",)),
+    (
+        "binary DXF",
+        lambda d: _run(d, "c.dxf", b"AutoCAD Binary DXF\r\n\x1a\x00" + bytes(64)),
+        ("binary dxf",),
+    ),
+    # --- knots files ---------------------------------------------------------------------------
+    (
+        "knots off the contour",
+        lambda d: _run(d, "k1.csv", GOOD, "--knots", _w(d, "k1k.csv", "s_m\n0\n5\n")),
+        ("off the contour",),
+    ),
+    (
+        "knot point far from contour",
+        lambda d: _run(d, "k2.csv", GOOD, "--knots", _w(d, "k2k.csv", "x_mm,y_mm\n0,0\n")),
+        ("snap tolerance",),
+    ),
+    (
+        "repeated knots (zero chord)",
+        lambda d: _run(d, "k3.csv", GOOD, "--knots", _w(d, "k3k.csv", "s_m\n0\n0.1\n0.1\n")),
+        ("same place",),
+    ),
+    (
+        "knots out of order",
+        lambda d: _run(d, "k4.csv", GOOD, "--knots", _w(d, "k4k.csv", "s_m\n0\n0.3\n0.1\n")),
+        ("comes before",),
+    ),
+    (
+        "knots wrong header",
+        lambda d: _run(d, "k5.csv", GOOD, "--knots", _w(d, "k5k.csv", "s\n0\n")),
+        ("knots header",),
+    ),
+    (
+        "knots NaN",
+        lambda d: _run(d, "k6.csv", GOOD, "--knots", _w(d, "k6k.csv", "s_m\nnan\n")),
+        ("finite",),
+    ),
+    (
+        "knots binary",
+        lambda d: _run(d, "k7.csv", GOOD, "--knots", _w(d, "k7k.csv", bytes(99))),
+        ("binary",),
+    ),
+    (
+        "knots empty",
+        lambda d: _run(d, "k8.csv", GOOD, "--knots", _w(d, "k8k.csv", b"")),
+        ("empty",),
+    ),
+    (
+        "knots missing",
+        lambda d: _run(d, "k9.csv", GOOD, "--knots", str(d / "nope.csv")),
+        ("not found",),
+    ),
+    # --- run options and robot file ------------------------------------------------------------
+    ("speed not a number", lambda d: _run(d, "o1.csv", GOOD, "--speed", "fast"), ("speed",)),
+    ("speed negative", lambda d: _run(d, "o2.csv", GOOD, "--speed", "-1"), ("speed",)),
+    ("alpha above 1", lambda d: _run(d, "o3.csv", GOOD, "--alpha", "2"), ("alpha",)),
+    ("grid step 0", lambda d: _run(d, "o4.csv", GOOD, "--grid-step", "0"), ("grid step",)),
+    (
+        "cut-off negative",
+        lambda d: _run(d, "o5.csv", GOOD, "--split", "lowpass", "--cutoff", "-1"),
+        ("cut-off",),
+    ),
+    (
+        "robot file missing",
+        lambda d: _run(d, "o6.csv", GOOD, "--robot", str(d / "r.toml")),
+        ("no such file", "r.toml"),
+    ),
+    (
+        "robot file not TOML",
+        lambda d: _run(d, "o7.csv", GOOD, "--robot", _w(d, "r.toml", "[m")),
+        ("robot file", "toml"),
+    ),
+    (
+        "robot value not a number",
+        lambda d: _run(d, "o8.csv", GOOD, "--robot", _robot(d, "l1_m = 0.7248", "l1_m = 'long'")),
+        ("robot file",),
+    ),
+    (
+        "robot unknown key",
+        lambda d: _run(d, "o9.csv", GOOD, "--robot", _w(d, "r.toml", "[macro]\nfoo = 1\n")),
+        ("unknown key", "foo"),
+    ),
+    (
+        "output folder missing",
+        lambda d: _run(d, "oa.csv", GOOD, "--summary", str(d / "no/s.json")),
+        ("folder of output", "does not exist"),
+    ),
+    (
+        "output is a folder",
+        lambda d: _run(d, "ob.csv", GOOD, "--summary", str(d)),
+        ("is a folder",),
+    ),
+    (
+        "dualarm output folder missing",
+        lambda d: ["dualarm", "--out", str(d / "no/x.csv")],
+        ("does not exist",),
+    ),
+    (
+        "montecarlo output is a folder",
+        lambda d: ["montecarlo", _w(d, "m.csv", GOOD), "--summary", str(d)],
+        ("is a folder",),
+    ),
+    ("unknown command", lambda d: ["bogus"], ("invalid choice",)),
+    ("no command", lambda d: [], ("required",)),
+    # --- mmlib dualarm -------------------------------------------------------------------------
+    ("dualarm mass negative", lambda d: ["dualarm", "--mass", "-1"], ("--mass", "positive")),
+    ("dualarm mass NaN", lambda d: ["dualarm", "--mass", "nan"], ("--mass", "finite")),
+    ("dualarm mass text", lambda d: ["dualarm", "--mass", "heavy"], ("--mass", "invalid float")),
+    ("dualarm stiffness 0", lambda d: ["dualarm", "--stiffness", "0"], ("--stiffness",)),
+    ("dualarm control", lambda d: ["dualarm", "--control", "magic"], ("--control",)),
+    ("dualarm period 0", lambda d: ["dualarm", "--period", "0"], ("period",)),
+    ("dualarm vmax negative", lambda d: ["dualarm", "--vmax", "-1"], ("vmax",)),
+    ("dualarm model error 1", lambda d: ["dualarm", "--model-error", "1"], ("--model-error",)),
+    ("dualarm arm set", lambda d: ["dualarm", "--arm-a-set", "x"], ("--arm-a-set",)),
+    # --- mmlib montecarlo ----------------------------------------------------------------------
+    (
+        "montecarlo runs 0",
+        lambda d: ["montecarlo", _w(d, "m.csv", GOOD), "--runs", "0"],
+        ("--runs",),
+    ),
+    (
+        "montecarlo runs text",
+        lambda d: ["montecarlo", _w(d, "m.csv", GOOD), "--runs", "x"],
+        ("--runs",),
+    ),
+    (
+        "montecarlo macro 2",
+        lambda d: ["montecarlo", _w(d, "m.csv", GOOD), "--macro", "2"],
+        ("--macro",),
+    ),
+    (
+        "montecarlo galvo NaN",
+        lambda d: ["montecarlo", _w(d, "m.csv", GOOD), "--galvo", "nan"],
+        ("--galvo",),
+    ),
+    ("montecarlo empty contour", lambda d: ["montecarlo", _w(d, "m.csv", "")], ("empty",)),
+    (
+        "montecarlo unreachable",
+        lambda d: ["montecarlo", _w(d, "m.csv", "x_mm,y_mm\n1500,0\n1600,0\n"), "--runs", "2"],
+        ("unreachable",),
+    ),
+    # --- mmlib batch ---------------------------------------------------------------------------
+    (
+        "batch source missing",
+        lambda d: ["batch", str(d / "no"), "--out", str(d / "o")],
+        ("no such file or folder",),
+    ),
+    ("batch no --out", lambda d: ["batch", _w(d, "b.csv", GOOD)], ("--out",)),
+    (
+        "batch unknown type",
+        lambda d: ["batch", _w(d, "b.txt", GOOD), "--out", str(d / "o")],
+        ("unknown file type",),
+    ),
+    (
+        "batch workers 0",
+        lambda d: ["batch", _w(d, "b.csv", GOOD), "--out", str(d / "o"), "--workers", "0"],
+        ("--workers",),
+    ),
+    (
+        "batch empty file",
+        lambda d: ["batch", _w(d, "b.csv", ""), "--out", str(d / "o")],
+        ("b.csv", "empty"),
+    ),
+    (
+        "batch binary DXF",
+        lambda d: ["batch", _w(d, "b.dxf", bytes(range(256))), "--out", str(d / "o")],
+        ("b.dxf", "binary"),
+    ),
+    ("batch empty folder", lambda d: ["batch", str(d), "--out", str(d / "o")], ("holds no .csv",)),
+    (
+        "batch knot spacing",
+        lambda d: ["batch", _w(d, "b.csv", GOOD), "--out", str(d / "o"), "--knot-spacing", "-1"],
+        ("--knot-spacing",),
+    ),
+    (
+        "batch task seconds",
+        lambda d: ["batch", _w(d, "b.csv", GOOD), "--out", str(d / "o"), "--task-seconds", "nan"],
+        ("--task-seconds",),
+    ),
+    (
+        "batch --out is a file",
+        lambda d: ["batch", _w(d, "b.csv", GOOD), "--out", _w(d, "f.txt", "x"), "--serial"],
+        ("--out", "not a folder"),
+    ),
+    (
+        "batch bad robot",
+        lambda d: [
+            "batch",
+            _w(d, "b.csv", GOOD),
+            "--out",
+            str(d / "o"),
+            "--robot",
+            _w(d, "r.toml", "[macro]\nalpha = 5\n"),
+        ],
+        ("robot file", "alpha"),
+    ),
+    # --- mmlib sweep ---------------------------------------------------------------------------
+    (
+        "sweep study missing",
+        lambda d: ["sweep", str(d / "s.toml"), "--out", str(d / "o")],
+        ("no such study file",),
+    ),
+    (
+        "sweep not TOML",
+        lambda d: ["sweep", _w(d, "s.toml", "[grid\n"), "--out", str(d / "o")],
+        ("malformed study toml",),
+    ),
+    (
+        "sweep binary",
+        lambda d: ["sweep", _w(d, "s.toml", bytes(range(256))), "--out", str(d / "o")],
+        ("malformed study toml",),
+    ),
+    (
+        "sweep unknown key",
+        lambda d: ["sweep", _w(d, "s.toml", "foo = 1\n"), "--out", str(d / "o")],
+        ("unknown key", "foo"),
+    ),
+    (
+        "sweep contour missing",
+        lambda d: ["sweep", _w(d, "s.toml", "contour = 'no.csv'\n"), "--out", str(d / "o")],
+        ("not found", "no.csv"),
+    ),
+    (
+        "sweep contour bad",
+        lambda d: [
+            "sweep",
+            _w(d, "s.toml", f"contour = '{_w(d, 'e.csv', '')}'\n"),
+            "--out",
+            str(d / "o"),
+        ],
+        ("empty",),
+    ),
+    (
+        "sweep speed negative",
+        lambda d: ["sweep", _w(d, "s.toml", "[grid]\nspeed_m_s = [-1]\n"), "--out", str(d / "o")],
+        ("speed_m_s",),
+    ),
+    (
+        "sweep empty axis",
+        lambda d: ["sweep", _w(d, "s.toml", "[grid]\nplanner = []\n"), "--out", str(d / "o")],
+        ("planner", "non-empty"),
+    ),
+    (
+        "sweep too many draws",
+        lambda d: [
+            "sweep",
+            _w(d, "s.toml", "[montecarlo]\nn = 100000000\n"),
+            "--out",
+            str(d / "o"),
+        ],
+        ("n in [montecarlo]",),
+    ),
+    (
+        "sweep --out is a file",
+        lambda d: ["sweep", _w(d, "s.toml", "name = 'x'\n"), "--out", _w(d, "f.txt", "x")],
+        ("--out", "not a folder"),
+    ),
+]
+
+
+@pytest.mark.parametrize(("builder", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_exit_2_one_named_line(builder, words, tmp_path, capsys):
+    d = tmp_path / "in"
+    d.mkdir()
+    argv = builder(d)
+    before = set(tmp_path.rglob("*"))
+    code = main(argv)
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    assert lines[0].startswith("mmlib: error: ")
+    for w in words:
+        assert w.lower() in lines[0].lower(), (w, lines[0])
+    new = set(tmp_path.rglob("*")) - before
+    # bad input writes nothing, except a failed run's summary at the path the user gave
+    assert all("summary" in argv and str(p) in argv for p in new), new
+
+
+def test_every_problem_of_the_brief_has_a_case():
+    ids = " | ".join(c[0] for c in CASES).lower()
+    for needle in (
+        "empty file",
+        "binary",
+        "wrong header",
+        "nan",
+        "inf",
+        "one point",
+        "zero chord",
+        "self-intersection",
+        "outside the reach",
+        "dead zone",
+        "singular",
+        "field",
+        "torque-infeasible",
+        "knots off",
+        "unknown file type",
+        "svg",
+        "dxf",
+        "oversized",
+        "too many points",
+        "dualarm",
+        "batch",
+        "sweep",
+        "montecarlo",
+    ):
+        assert needle in ids, needle
+
+
+def test_consecutive_repeated_points_are_dropped_not_refused():
+    """CAD exports repeat points; a repeat with nothing between carries no geometry."""
+    from mmlib.contour_io import load_contour
+
+    c = load_contour(b"x_mm,y_mm\n800,0\n900,0\n900,0\n900,100\n", filetype="csv")
+    assert len(c.points) == 3
+
+
+def test_process_exit_has_no_traceback(tmp_path):
+    import subprocess
+    import sys
+
+    f = _w(tmp_path, "bin.svg", bytes(range(256)) * 4)
+    p = subprocess.run(
+        [sys.executable, "-m", "mmlib.cli", "run", f], capture_output=True, text=True, timeout=120
+    )
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
+
+
+# --- security: writers stay inside the paths the user chose ----------------------------------------
+def _files(root: Path) -> set[Path]:
+    return {p for p in root.rglob("*") if p.is_file()}
+
+
+def test_batch_writes_only_inside_out_and_never_uses_names_from_files(tmp_path, capsys):
+    import csv
+    import re
+
+    src = tmp_path / "sheet"
+    src.mkdir()
+    part = "x_mm,y_mm\n900,0\n940,0\n940,40\n900,40\n900,0\n"
+    (src / "a\nb.csv").write_text(part)  # a file name holding a line break
+    (src / "=cmd().csv").write_text(part)
+    evil = "../../escaped"
+    (src / "p.svg").write_text(
+        f"<svg {SVG_NS} id='{evil}'><title>{evil}</title>"
+        f"<path id='{evil}' d='M 0 0 L 40 0 L 40 30 Z'/></svg>"
+    )
+    (src / "q.dxf").write_text(
+        DXF_HEAD + f"0\nLINE\n8\n{evil}\n10\n0\n20\n0\n11\n30\n21\n0\n0\nENDSEC\n0\nEOF\n"
+    )
+    out = tmp_path / "out"
+    before = _files(tmp_path)
+    code = main(["batch", str(src), "--out", str(out), "--serial", "--quiet"])
+    capsys.readouterr()
+    assert code in (0, 1)
+    new = _files(tmp_path) - before
+    assert new and all(out in p.parents for p in new), new
+    for p in new:
+        rel = p.relative_to(out).as_posix()
+        assert rel in ("index.csv", "batch.json") or re.fullmatch(
+            r"parts/\d{4}-[0-9a-f]{8}\.(csv|json)", rel
+        ), rel
+    rows = list(csv.DictReader((out / "index.csv").open()))
+    assert len(rows) == 4
+    assert all("\n" not in r["source"] and "escaped" not in r["source"] for r in rows)
+
+
+def test_sweep_and_run_write_only_the_chosen_paths(tmp_path, capsys):
+    study = tmp_path / "study.toml"
+    study.write_text("name = '../../escaped'\n[base]\nspeed_m_s = 0.4\n")
+    out = tmp_path / "out"
+    before = _files(tmp_path)
+    assert main(["sweep", str(study), "--out", str(out), "--serial", "--quiet"]) == 0
+    new = _files(tmp_path) - before
+    assert {p.name for p in new} == {"results.csv", "study.json", "error_vs_speed.png"}
+    assert all(p.parent == out for p in new)
+    c = _w(tmp_path, "c.csv", GOOD)
+    before = _files(tmp_path)
+    args = ["run", c, "--out", str(tmp_path / "t.csv"), "--summary", str(tmp_path / "s.json")]
+    assert main([*args, "--quiet"]) == 0
+    assert {p.name for p in _files(tmp_path) - before} == {"t.csv", "s.json"}
+    capsys.readouterr()
