@@ -33,7 +33,7 @@ import numpy as np
 from .planner import PathDynamics, PlanResult, PlanStatus
 
 _BIG = 1e30  # stands for "no bound" on x = Ṡ² (m²/s²); finite so 0·_BIG stays 0
-_ZERO_A = 1e-10  # |a_i| below this fraction of max |a| counts as zero inertia
+_ZERO_A = 1e-10  # |a_i|/τ_i below this fraction of the other joint's counts as zero inertia
 _ZERO_P = 1e-14  # relative size below which an eliminated coefficient of x counts as zero
 _TOL = 1e-9  # relative tolerance for membership tests (v0, vn, empty sets)
 
@@ -41,18 +41,20 @@ _TOL = 1e-9  # relative tolerance for membership tests (v0, vn, empty sets)
 def _signed_rows(pd: PathDynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Rows of each joint as A u + B x ≤ τ − C (upper) and −A u − B x ≤ τ + C (lower), A ≥ 0.
 
-    A = |a|, B = sign(a) b, C = sign(a) c. Inertias below _ZERO_A·max|a| are set to exactly zero so
-    that every pass sees the same (consistent) model; the torque this ignores is below 1e-10 of
-    max|a|·|u|.
+    A = |a|, B = sign(a) b, C = sign(a) c. A joint's inertia counts as exactly zero where its
+    normalised inertia |a_i|/τ_i is below _ZERO_A times the other joint's at the same point, so that
+    every pass sees the same model; the torque this neglects is about _ZERO_A·τ_i (the other joint
+    bounds |u| by roughly τ_j/|a_j|).
     """
     a = np.asarray(pd.a, dtype=float)
+    tau = np.broadcast_to(np.asarray(pd.tau_max, dtype=float), a.shape)
     s = np.where(a < 0.0, -1.0, 1.0)
     mag = np.abs(a)
-    amax = float(np.max(mag)) if mag.size else 0.0
-    A = np.where(mag > _ZERO_A * amax, mag, 0.0)
+    norm = mag / tau
+    ref = np.max(norm, axis=1, keepdims=True)
+    A = np.where(norm > _ZERO_A * ref, mag, 0.0)
     B = s * np.asarray(pd.b, dtype=float)
     C = s * np.asarray(pd.c, dtype=float)
-    tau = np.broadcast_to(np.asarray(pd.tau_max, dtype=float), A.shape)
     return A, B, C, tau
 
 
@@ -158,6 +160,8 @@ def _forward(x, a0, b0, a1, b1, kh, kl) -> list[float]:
                 y = z
             if h < y:
                 y = h
+            if y < 0.0:  # rounding: 0 is always in K_k+1 here
+                y = 0.0
             app(y)
             x = y
     else:

@@ -286,11 +286,21 @@ def test_matches_toppra_on_hard_coefficients(seed, zero, knots, huge, grav, ends
     r = plan_optimal(pd, speed_cap=cap, v0=v0, vn=vn)
     sd = toppra_on_coefficients(pd, v0, vn, cap)
     if sd is None or np.any(np.isnan(sd)):
-        assert not r.ok  # toppra finds it infeasible: so must we
+        # toppra found no profile. Either the problem is infeasible (then so must we), or toppra's
+        # forward pass failed numerically: it shrinks x by 1e-4 per step, which can push x below a
+        # positive lower bound of K (it warns "controllable but forward pass fails"). An ok result
+        # from us is then a witness that is checked constraint by constraint.
+        if r.ok:
+            assert_valid(pd, r, speed_cap=cap, v0=v0, vn=vn)
         return
     assert_valid(pd, r, speed_cap=cap, v0=v0, vn=vn)
+    # the same discretisation: profiles agree (toppra shrinks each forward step by up to 1e-4)
+    assert np.max(np.abs(r.x - sd**2)) <= 1e-3 * np.max(sd**2)
     d_t = _duration(pd.S, sd)
-    assert abs(r.duration - d_t) <= 0.01 * d_t
+    # Where the profile comes to a (near) stop inside the path, the duration hangs on 1/Ṡ of a
+    # couple of intervals and toppra's shrinking changes it by a few %; elsewhere agree within 1 %.
+    stops = np.min(r.sdot[1:-1]) < 1e-4 * r.v_const
+    assert abs(r.duration - d_t) <= (0.05 if stops else 0.01) * d_t
 
 
 def test_zero_inertia_points_are_handled():
@@ -367,3 +377,28 @@ def test_bad_inputs_are_statuses(pd):
     r = plan_optimal(pd, extra_limit=extra)
     assert r.status is PlanStatus.INFEASIBLE
     assert f"{pd.S[100] * 1e3:.1f} mm" in r.message
+
+
+def test_last_point_is_checked_unlike_toppra():
+    """Deliberate difference: toppra's collocation never evaluates the constraints at the last grid
+    point; we require its Ṡ² to admit some S̈ (here the constant torque alone exceeds the limit)."""
+    pd = synthetic(0, grav=0.5)
+    c = np.array(pd.c)
+    c[-1] = 1.05 * pd.tau_max
+    pd = PathDynamics(pd.S, pd.a, pd.b, c, pd.tau_max, pd.theta, pd.f_sp, pd.f_sh)
+    sd = toppra_on_coefficients(pd)
+    assert sd is not None and not np.any(np.isnan(sd))
+    r = plan_optimal(pd, speed_cap=None)
+    assert r.status is PlanStatus.INFEASIBLE
+    assert "final speed" in r.message and f"S = {pd.S[-1] * 1e3:.1f} mm" in r.message
+
+
+def test_huge_coefficients_do_not_hide_small_inertias():
+    """A near-singular stretch (coefficients ×1e6) must not make small but real inertias elsewhere
+    count as zero (regression: a threshold relative to the global max |a| broke the torque bound)."""
+    pd = synthetic(6, huge=True)
+    assert np.max(np.abs(pd.a)) > 1e5 and np.min(np.abs(pd.a[:, 1])) < 1e-3
+    r = plan_optimal(pd, speed_cap=None)
+    assert_valid(pd, r)
+    d_t = _duration(pd.S, toppra_on_coefficients(pd))
+    assert abs(r.duration - d_t) <= 0.01 * d_t
