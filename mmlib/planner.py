@@ -209,7 +209,7 @@ def _u_interval(a, b, c, tau, x_prev: float, coef_dx: float) -> tuple[float, flo
     return lo, hi
 
 
-def _times(S: np.ndarray, x: np.ndarray) -> np.ndarray:
+def grid_times(S: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Time at each grid point for constant S̈ per interval: Δt = 2ΔS / (√x_k + √x_k+1)."""
     v = np.sqrt(np.maximum(x, 0.0))
     den = v[:-1] + v[1:]
@@ -307,7 +307,7 @@ def plan_paper(
         return fail(f"{msg}: smooth the path there or raise the torque limits", xf, xb)
     x = np.minimum(np.minimum(xf, xb), top)
     x[0], x[-1] = v0**2, vn**2
-    t = _times(pd.S, x)
+    t = grid_times(pd.S, x)
     if not np.isfinite(t[-1]):
         return fail("the speed profile stops inside the path: the torque limits are too low")
     for arr in (x, xf, xb, t):

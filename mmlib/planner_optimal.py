@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from .planner import PathDynamics, PlanResult, PlanStatus
+from .planner import PathDynamics, PlanResult, PlanStatus, grid_times
 
 _BIG = 1e30  # stands for "no bound" on x = Ṡ² (m²/s²); finite so 0·_BIG stays 0
 _ZERO_A = 1e-10  # |a_i|/τ_i below this fraction of the other joint's counts as zero inertia
@@ -101,15 +101,6 @@ def max_velocity_curve(pd: PathDynamics) -> tuple[np.ndarray, np.ndarray]:
 
 def _mm(S: float) -> str:
     return f"{S * 1e3:.1f} mm"
-
-
-def _times(S: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Time at each grid point for constant S̈ per interval (as mmlib.planner._times)."""
-    v = np.sqrt(np.maximum(x, 0.0))
-    den = v[:-1] + v[1:]
-    with np.errstate(divide="ignore"):
-        dt = np.where(den > 0, 2.0 * np.diff(S) / den, np.inf)
-    return np.concatenate([[0.0], np.cumsum(dt)])
 
 
 def _backward_upper(xn, xh, g0, f0, g1, f1) -> list[float]:
@@ -297,7 +288,7 @@ def plan_optimal(
     )  # fmt: skip
     xs[0], xs[n] = x0, xn
     x_arr = np.array(xs)
-    t = _times(S, x_arr)
+    t = grid_times(S, x_arr)
     if not np.isfinite(t[-1]):
         k = int(np.argmax(~np.isfinite(t)))
         return fail(
