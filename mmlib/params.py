@@ -145,6 +145,11 @@ def _coerce(cls: type, table: dict) -> object:
     for k, v in table.items():
         if k not in names:
             raise ValueError(f"unknown key {k!r} in [{cls.__name__}]")
+        default = names[k].default
+        if isinstance(default, int | float) and (
+            isinstance(v, bool) or not isinstance(v, int | float)
+        ):
+            raise ValueError(f"{k} in [{cls.__name__}] must be a number, got {v!r}")
         kwargs[k] = _pair(v) if isinstance(v, list) else v
     return cls(**kwargs)
 

@@ -265,7 +265,7 @@ CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
     (
         "robot value not a number",
         lambda d: _run(d, "o8.csv", GOOD, "--robot", _robot(d, "l1_m = 0.7248", "l1_m = 'long'")),
-        ("robot file",),
+        ("robot file", "l1_m", "must be a number"),
     ),
     (
         "robot unknown key",
