@@ -28,11 +28,23 @@ from mmlib.dualarm.task import TaskParams
 MAX_RK4_STEP_S = 1e-3  # the plant's integration step stays ≤ 1 ms whatever the sample period
 MAX_MASS_KG = 1000.0
 MAX_STIFFNESS_N_M = 1e8
-GRIDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
+CURRENT_GRID = "current mass and K only"
+GRIDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]] | None] = {
     "Fig. 4 (5 masses × 5 stiffnesses)": (DEFAULT_MASSES_KG, DEFAULT_STIFFNESSES_N_M),
     "quick (3 × 3)": ((2.0, 8.0, 14.0), (2.0e4, 6.0e4, 1.0e5)),
+    CURRENT_GRID: None,  # both controls at the tab's own mass and stiffness
 }
 DEFAULT_GRID = next(iter(GRIDS))
+
+
+def grid_values(name: str, base: DualArmParams) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Masses and stiffnesses of the named grid (the current one takes the tab's values)."""
+    if name not in GRIDS:
+        raise DualArmInputError(f"unknown study grid {name!r}")
+    g = GRIDS[name]
+    if g is None:
+        return (base.mass_kg,), (base.stiffness_N_m,)
+    return tuple(g[0]), tuple(g[1])
 
 
 class DualArmInputError(ValueError):

@@ -19,7 +19,14 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from mmlib.dualarm import CONTROLS, DualArmResult, StudyResult, load_named_arm, simulate
+from mmlib.dualarm import (
+    CONTROLS,
+    DualArmParams,
+    DualArmResult,
+    StudyResult,
+    load_named_arm,
+    simulate,
+)
 
 from .dualarm_scene import DualArmScene
 from .dualarm_state import (
@@ -28,6 +35,7 @@ from .dualarm_state import (
     DualArmInputError,
     DualArmInputs,
     StudyRequest,
+    grid_values,
     run_study,
     wait_until,
 )
@@ -224,7 +232,7 @@ class DualArmTab:
         )
         self.fig4_folder = gui.add_folder("Fig. 4 study (coupled vs master-slave)")
         self.p_fig4_rel = self.p_fig4_abs = None
-        self._make_study_plots(np.asarray(GRIDS[DEFAULT_GRID][1]), None)
+        self._make_study_plots(np.asarray(grid_values(DEFAULT_GRID, DualArmParams())[1]), None)
 
     def _make_study_plots(self, ks: np.ndarray, st: StudyResult | None) -> None:
         """(Re)create the two Fig. 4 charts: one curve per (control, K) against the mass."""
@@ -400,8 +408,8 @@ class DualArmTab:
     # =========================================================================================
     def _run_study(self) -> None:
         base = self.inputs().to_params()
-        masses, ks = GRIDS[self.grid.value]
-        req = StudyRequest(base, tuple(masses), tuple(ks))
+        masses, ks = grid_values(self.grid.value, base)
+        req = StudyRequest(base, masses, ks)
         self._study_req = req
         gen = self.study_worker.submit(req)
         n = 2 * len(masses) * len(ks)

@@ -10,10 +10,11 @@ import pytest
 
 from app.dualarm_scene import base_x, chain_points
 from app.dualarm_state import (
-    GRIDS,
+    CURRENT_GRID,
     DualArmInputError,
     DualArmInputs,
     StudyRequest,
+    grid_values,
     run_study,
     study_jobs,
 )
@@ -83,7 +84,7 @@ def test_bad_inputs_are_rejected_with_a_name(change, words):
 
 def test_study_jobs_cover_the_grid_for_both_controls():
     base = DualArmInputs(period_ms=4.0).to_params()
-    masses, ks = GRIDS["quick (3 × 3)"]
+    masses, ks = grid_values("quick (3 × 3)", base)
     jobs = study_jobs(StudyRequest(base, masses, ks))
     assert len(jobs) == 2 * len(masses) * len(ks)
     assert {j.control for j in jobs} == set(CONTROLS)
@@ -152,3 +153,10 @@ def test_summary_markdown_lists_the_spec_figures():
     # every row is a two-column markdown row (no stray pipes)
     rows = [ln for ln in md.splitlines() if ln.startswith("| ") and "---" not in ln]
     assert all(ln.count("|") == 3 for ln in rows)
+
+
+def test_current_grid_takes_the_tabs_mass_and_stiffness():
+    base = DualArmInputs(mass_kg=7.0, stiffness_N_m=3e4).to_params()
+    assert grid_values(CURRENT_GRID, base) == ((7.0,), (3e4,))
+    with pytest.raises(DualArmInputError):
+        grid_values("nope", base)
