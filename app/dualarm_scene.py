@@ -190,5 +190,5 @@ class DualArmScene:
         o = np.asarray(ORIGIN, dtype=float)
         cam = self.client.camera
         cam.up_direction = (0.0, 0.0, 1.0)
-        cam.position = tuple(o + np.array([2.9, 3.3, 0.9]))
-        cam.look_at = tuple(o + np.array([1.1, 0.3, -0.3]))
+        cam.position = tuple(o + np.array([2.9, 2.6, 0.35]))
+        cam.look_at = tuple(o + np.array([1.0, 0.3, -0.35]))

@@ -1,0 +1,158 @@
+"""The Dual arm tab end to end in headless Chromium: default run, stiffness change, bad value, CSV
+export, study on demand (run and cancel), screenshot (to docs/figures when MMDESIGNER_SCREENSHOT=1).
+
+One browser tab serves the module (the conftest's ``page``); each test waits for a generation newer
+than the one it started from.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from mmlib.dualarm import CSV_COLUMNS
+
+from .harness import set_number
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parents[2]
+TIMEOUT_MS = 60_000
+
+
+def da_status(page, selector: str = "#da-status") -> dict[str, str]:
+    return page.eval_on_selector(selector, "e => Object.assign({text: e.innerText}, e.dataset)")
+
+
+def wait_da(page, after_gen: int) -> dict[str, str]:
+    page.wait_for_function(
+        """g => { const e = document.querySelector('#da-status');
+                  return e && e.dataset.busy === '0' && Number(e.dataset.gen) > g; }""",
+        arg=after_gen,
+        timeout=TIMEOUT_MS,
+    )
+    return da_status(page)
+
+
+def wait_study(page, states: list[str], after_gen: int = 0, timeout_ms: int = TIMEOUT_MS):
+    page.wait_for_function(
+        """([s, g]) => { const e = document.querySelector('#da-study-status');
+                         return e && s.includes(e.dataset.state) && Number(e.dataset.gen) > g; }""",
+        arg=[states, after_gen],
+        timeout=timeout_ms,
+    )
+    return da_status(page, "#da-study-status")
+
+
+def choose(page, label: str, option: str) -> None:
+    page.get_by_label(label, exact=True).click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+@pytest.fixture(scope="module")
+def dpage(page):
+    page.get_by_role("tab", name="Dual arm").click()
+    page.get_by_role("tab", name="Dual-arm plots").click()
+    return page
+
+
+def test_opens_with_the_default_result(dpage):
+    st = wait_da(dpage, 0)
+    assert st["status"] == "ok"
+    assert st["control"] == "coupled"
+    assert float(st["stiffness"]) == 1e5
+    assert st["stable"] == "true"  # paper: K = 1e5 at T = 5 ms is stable
+    assert float(st["saturatedFraction"]) == 0.0
+    assert 0 < float(st["maxRelErrMm"]) < 2.0
+    body = dpage.inner_text("body")
+    assert "gains meet the theorem's bounds" in body
+    assert dpage.locator(".uplot:visible").count() >= 5  # 3 time series + 2 Fig. 4 charts
+
+
+def test_stiffer_object_saturates(dpage):
+    before = wait_da(dpage, 0)
+    set_number(dpage, "Stiffness K (N/m)", 150000)
+    after = wait_da(dpage, int(before["gen"]))
+    assert float(after["stiffness"]) == 1.5e5
+    assert after["stable"] == "false"  # K = 1.5e5 drives a joint into its torque limit
+    assert float(after["saturatedFraction"]) > 0.0
+    assert "not stable" in after["text"]
+
+
+def test_export_csv_has_the_core_columns(dpage):
+    st = wait_da(dpage, 0)
+    with dpage.expect_download(timeout=TIMEOUT_MS) as d:
+        dpage.get_by_role("button", name="Export dual-arm CSV").click()
+    dl = d.value
+    assert dl.suggested_filename.startswith("dualarm_coupled") and dl.suggested_filename.endswith(
+        ".csv"
+    )
+    rows = list(csv.reader(io.StringIO(Path(dl.path()).read_text())))
+    assert rows[0] == list(CSV_COLUMNS)
+    assert len(rows) - 1 == 401  # 2 s at T = 5 ms
+    col = {k: [float(r[i]) for r in rows[1:]] for i, k in enumerate(rows[0])}
+    assert col["t_s"][0] == 0.0 and col["t_s"][-1] == pytest.approx(2.0)
+    assert max(col["rel_err_mm"]) == pytest.approx(float(st["maxRelErrMm"]), rel=1e-6)
+    assert max(col["sat_a3"]) == 1.0  # the export is the stiff run on screen
+
+
+def test_bad_value_is_a_notification_and_the_result_stays(dpage):
+    before = wait_da(dpage, 0)
+    set_number(dpage, "Vmax (m/s)", 0.01)  # too slow for lift + turn in 2 s
+    dpage.get_by_text("Cannot use that").first.wait_for(timeout=TIMEOUT_MS)
+    dpage.wait_for_timeout(500)
+    assert da_status(dpage) == before
+    set_number(dpage, "Vmax (m/s)", 0.065)
+    wait_da(dpage, int(before["gen"]))
+
+
+def test_study_runs_on_demand_and_cancels(dpage):
+    choose(dpage, "Grid", "current mass and K only")
+    dpage.get_by_role("button", name="Run Fig. 4 study").click()
+    done = wait_study(dpage, ["done"])
+    assert done["n"] == "2"  # both controls at the tab's mass and stiffness
+    assert "master-slave ÷ coupled" in dpage.inner_text("body")
+    # the full grid: progress shows, Cancel stops it, the last study stays
+    choose(dpage, "Grid", "Fig. 4 (5 masses × 5 stiffnesses)")
+    dpage.get_by_role("button", name="Run Fig. 4 study").click()
+    running = wait_study(dpage, ["running"], int(done["gen"]))
+    dpage.get_by_role("button", name="Cancel study").click()
+    cancelled = wait_study(dpage, ["cancelled"], int(running["gen"]))
+    assert "last study stays" in cancelled["text"]
+    assert "master-slave ÷ coupled" in dpage.inner_text("body")
+
+
+def test_screenshot(dpage, tmp_path):
+    """The README figure (docs/figures/designer_dualarm.png when MMDESIGNER_SCREENSHOT=1, with the
+    full Fig. 4 grid computed first)."""
+    shoot = os.environ.get("MMDESIGNER_SCREENSHOT") == "1"
+    before = wait_da(dpage, 0)
+    if float(before["stiffness"]) != 1e5:  # back to the stable default for the picture
+        set_number(dpage, "Stiffness K (N/m)", 100000)
+        wait_da(dpage, int(before["gen"]))
+    if shoot:
+        gen = int(da_status(dpage, "#da-study-status")["gen"])
+        dpage.get_by_role("button", name="Run Fig. 4 study").click()
+        wait_study(dpage, ["done", "error"], gen, timeout_ms=300_000)
+    dpage.set_viewport_size({"width": 1600, "height": 1000})
+    dpage.get_by_role("button", name="View the dual arm").click()
+    dpage.get_by_role("button", name="Play motion").click()
+    dpage.wait_for_timeout(1500)
+    dpage.get_by_role("button", name="Pause motion").click()
+    for close in dpage.locator(".mantine-Notification-closeButton").all():  # e.g. software WebGL
+        with contextlib.suppress(Exception):
+            close.click(timeout=1000)
+    dpage.wait_for_timeout(500)
+    out = tmp_path / "designer_dualarm.png"
+    dpage.screenshot(path=str(out))
+    assert out.stat().st_size > 10_000
+    if shoot:
+        dest = ROOT / "docs" / "figures" / "designer_dualarm.png"
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(out, dest)
