@@ -76,26 +76,41 @@ def _rk4_stepper(mp: MacroParams, h: float, n: int):
     hh, h6 = 0.5 * h, h / 6.0
     cos, sin = math.cos, math.sin
 
-    def acc(a1, a2, v1, v2, t1, t2):
-        d = a1 - a2
-        m12 = D12 * cos(d)
-        s = D12 * sin(d)
-        r1 = t1 - s * v2 * v2
-        r2 = t2 + s * v1 * v1
-        inv = 1.0 / (det0 - m12 * m12)
-        return (D22 * r1 - m12 * r2) * inv, (D11 * r2 - m12 * r1) * inv
-
+    # acc() written out four times per step: the call overhead alone was a third of the loop
     def step(x1, x2, v1, v2, t1, t2, out):
         for _ in range(n):
-            k1a, k1b = acc(x1, x2, v1, v2, t1, t2)
+            # k1
+            m = D12 * cos(x1 - x2)
+            s = D12 * sin(x1 - x2)
+            r1, r2 = t1 - s * v2 * v2, t2 + s * v1 * v1
+            i = 1.0 / (det0 - m * m)
+            k1a, k1b = (D22 * r1 - m * r2) * i, (D11 * r2 - m * r1) * i
             p1, p2 = v1 + hh * k1a, v2 + hh * k1b
-            k2a, k2b = acc(x1 + hh * v1, x2 + hh * v2, p1, p2, t1, t2)
+            # k2 at (x + h/2 v, v + h/2 k1)
+            d = x1 - x2 + hh * (v1 - v2)
+            m = D12 * cos(d)
+            s = D12 * sin(d)
+            r1, r2 = t1 - s * p2 * p2, t2 + s * p1 * p1
+            i = 1.0 / (det0 - m * m)
+            k2a, k2b = (D22 * r1 - m * r2) * i, (D11 * r2 - m * r1) * i
             q1, q2 = v1 + hh * k2a, v2 + hh * k2b
-            k3a, k3b = acc(x1 + hh * p1, x2 + hh * p2, q1, q2, t1, t2)
-            r1, r2 = v1 + h * k3a, v2 + h * k3b
-            k4a, k4b = acc(x1 + h * q1, x2 + h * q2, r1, r2, t1, t2)
-            x1 += h6 * (v1 + 2 * p1 + 2 * q1 + r1)
-            x2 += h6 * (v2 + 2 * p2 + 2 * q2 + r2)
+            # k3 at (x + h/2 p, v + h/2 k2)
+            d = x1 - x2 + hh * (p1 - p2)
+            m = D12 * cos(d)
+            s = D12 * sin(d)
+            r1, r2 = t1 - s * q2 * q2, t2 + s * q1 * q1
+            i = 1.0 / (det0 - m * m)
+            k3a, k3b = (D22 * r1 - m * r2) * i, (D11 * r2 - m * r1) * i
+            w1, w2 = v1 + h * k3a, v2 + h * k3b
+            # k4 at (x + h q, v + h k3)
+            d = x1 - x2 + h * (q1 - q2)
+            m = D12 * cos(d)
+            s = D12 * sin(d)
+            r1, r2 = t1 - s * w2 * w2, t2 + s * w1 * w1
+            i = 1.0 / (det0 - m * m)
+            k4a, k4b = (D22 * r1 - m * r2) * i, (D11 * r2 - m * r1) * i
+            x1 += h6 * (v1 + 2 * p1 + 2 * q1 + w1)
+            x2 += h6 * (v2 + 2 * p2 + 2 * q2 + w2)
             v1 += h6 * (k1a + 2 * k2a + 2 * k3a + k4a)
             v2 += h6 * (k1b + 2 * k2b + 2 * k3b + k4b)
             out.append((x1, x2, v1, v2))
