@@ -28,8 +28,9 @@ from mmlib.params import ASSETS_DIR, RobotParams
 from mmlib.pipeline import PlanOptions, run
 
 from .dualarm_tab import DualArmTab
+from .pacer import Pacer
 from .plots import PlotPanel
-from .scene import SceneView
+from .scene import SPHERE, SceneView
 from .state import (
     END_CONDITIONS,
     MICRO_MODES,
@@ -105,9 +106,16 @@ class Outcome:
 class DesignerTab:
     """Everything one browser tab owns."""
 
-    def __init__(self, client: viser.ClientHandle, robot: RobotParams) -> None:
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        robot: RobotParams,
+        *,
+        max_upload_bytes: int = MAX_UPLOAD_BYTES,
+    ) -> None:
         self.client = client
         self.robot = robot
+        self.max_upload_bytes = max_upload_bytes
         self._lock = threading.RLock()
         self._state_gen = 0
         self._syncing = False  # True while Python writes handle values (skip on_update)
@@ -134,6 +142,10 @@ class DesignerTab:
             on_progress=self._on_progress,
             on_start=self._on_start,
             name=f"mm-worker-{client.client_id}",
+        )
+        # scene updates travel after the plots, paced to the browser's frames (see app.pacer)
+        self.pacer = Pacer(
+            hold=lambda: self.worker.busy, ready=self._sent, name=f"mm-pacer-{client.client_id}"
         )
         client.camera.position = (0.9, -0.9, 1.3)
         client.camera.look_at = (0.9, -0.05, 0.0)
@@ -259,7 +271,9 @@ class DesignerTab:
             h.on_update(self._guard(self._on_params))
         self.play.on_click(lambda _e: setattr(self, "_playing", True))
         self.pause.on_click(lambda _e: setattr(self, "_playing", False))
-        self.time.on_update(lambda _e: self.scene.pose_at(self.time.value))
+        self.time.on_update(
+            lambda _e: None if self._syncing else self.scene.pose_at(self.time.value)
+        )
         self.export_traj.on_click(self._guard(lambda _e: self._export("trajectory")))
         self.export_sim.on_click(self._guard(lambda _e: self._export("simulation")))
         self.save.on_click(self._guard(self._on_save))
@@ -285,6 +299,15 @@ class DesignerTab:
             yield
         finally:
             self._syncing = prev
+
+    def _sent(self) -> bool:
+        """True once every message queued for this tab has been taken for sending (viser
+        internals, read defensively: without them the pacer falls back to its timeout)."""
+        try:
+            buf = self.client._websock_connection._state.message_buffer  # type: ignore[attr-defined]
+            return buf.generator_cursors.get(self.client.client_id, -1) >= buf.message_counter - 1
+        except (AttributeError, TypeError):
+            return False
 
     def notify(self, title: str, body: str, *, error: bool = False) -> None:
         self.client.add_notification(
@@ -329,8 +352,7 @@ class DesignerTab:
 
     def _on_upload(self, _e: Any) -> None:
         f = self.upload.value
-        if len(f.content) > MAX_UPLOAD_BYTES:
-            raise ContourError(f"{f.name}: file larger than {MAX_UPLOAD_BYTES // 1_000_000} MB")
+        self._check_size(f.name, f.content)
         contour, pl, ext, notes = load_source(f.content, f.name, None, self.robot)
         src = Source(ext, f.name, f.content if ext != "csv" else b"")
         self.state = self.state.replace(contour=contour, source=src, placement=pl)
@@ -339,6 +361,13 @@ class DesignerTab:
         if notes:
             msg += " — " + "; ".join(notes)
         self.notify(f"Loaded {f.name}", msg)
+
+    def _check_size(self, name: str, content: bytes) -> None:
+        if len(content) > self.max_upload_bytes:
+            raise ContourError(
+                f"{name}: file too large ({len(content) / 1e6:.1f} MB; the limit is "
+                f"{self.max_upload_bytes / 1e6:g} MB)"
+            )
 
     def _on_placement(self, _e: Any) -> None:
         st = self.state
@@ -373,7 +402,8 @@ class DesignerTab:
         params = self._params_from_gui()
         params.robot(self.robot)  # raises ValueError naming a bad value
         self._set_state(self.state.replace(params=params))
-        self.scene.set_field(params.robot(self.robot))
+        robot = params.robot(self.robot)
+        self.pacer.submit("field", lambda: self.scene.set_field(robot))
 
     def _params_to_gui(self, p: Params) -> None:
         with self._sync():
@@ -411,7 +441,10 @@ class DesignerTab:
         new = mk.move_knot(ks, i, s_m)
         s = float(new[i])
         self._set_state(self.state.with_knots(new))
-        self._place_knot_handles(rebuild=rebuild)
+        if rebuild:
+            self._place_knot_handles(rebuild=True)
+        else:  # after the result's plots (see app.pacer)
+            self.pacer.submit("knots", self._place_knot_handles)
         return s
 
     def _on_knot_typed(self, _e: Any) -> None:
@@ -474,6 +507,7 @@ class DesignerTab:
                     radius=0.007 if interior else 0.009,
                     color=(20, 160, 60) if interior else (120, 120, 120),
                     position=(float(x), float(y), 0.0),
+                    **SPHERE,
                 )
                 self._knot_dots.append(dot)
                 if not interior:
@@ -520,10 +554,15 @@ class DesignerTab:
                 s_new = float(new[i])
                 self._set_state(self.state.with_knots(new))
                 x, y = self.state.contour.at(np.asarray(s_new))
-                if i < len(self._knot_dots):
-                    self._knot_dots[i].position = (float(x), float(y), 0.0)
+                p = (float(x), float(y), 0.0)
+
+                def move_dot(i: int = i, p: tuple = p) -> None:
+                    if i < len(self._knot_dots):
+                        self._knot_dots[i].position = p
+
+                self.pacer.submit(f"dot{i}", move_dot)
                 if event.phase == "end":  # snap the gizmo back onto the contour
-                    h.position = (float(x), float(y), 0.0)
+                    self.pacer.submit(f"gizmo{i}", lambda p=p: setattr(h, "position", p))
                 with self._sync():
                     self.knot_sel.value = str(i + 1)
                     self.knot_s.value = round(s_new * 1e3, 4)
@@ -629,8 +668,7 @@ class DesignerTab:
 
     def _on_load(self, _e: Any) -> None:
         f = self.load.value
-        if len(f.content) > MAX_UPLOAD_BYTES:
-            raise DesignFileError("design file larger than 20 MB")
+        self._check_size(f.name, f.content)
         st = DesignState.from_json(f.content)
         self.state = st
         self._params_to_gui(st.params)
@@ -701,16 +739,18 @@ class DesignerTab:
                 adopt = True
             else:
                 adopt = False
-        if adopt:
-            self._rebuild_knot_handles()
         if res.status not in RESULT_STATUSES or res.sim is None:
+            if adopt:
+                self._rebuild_knot_handles()
             self._show_failure(job.generation, res.status, res.message)
             return
+        # plots and status first, in a batch of GUI messages only: the browser applies it on
+        # arrival, without waiting for a 3D frame (the scene follows through the pacer)
+        duration = float(res.sim.t[-1])
         with self.client.atomic():
             self.plots.update(res, out.baseline)
-            self.scene.show_result(res)
             self.summary.content = summary_markdown(res.summary, out.baseline)
-            self.time.max = max(self.scene.duration, 1e-3)
+            self.time.max = max(duration, 1e-3)
             with self._sync():
                 self.time.value = 0.0
             self.progress.visible = False
@@ -718,7 +758,11 @@ class DesignerTab:
             self.status.content = self._status_html(
                 job.generation, res.status, False, note, res.summary
             )
+        self.client.flush()
         self._shown = out
+        self.pacer.submit("result", lambda: self.scene.show_result(res), hold=False)
+        if adopt:
+            self._rebuild_knot_handles()
         if res.status == "field":
             self.notify("Micro field exceeded", res.message, error=True)
 
@@ -767,6 +811,7 @@ class DesignerTab:
     def close(self) -> None:
         self._closed = True
         self.worker.close(timeout=0.5)
+        self.pacer.close(timeout=0.5)
         self.dualarm.close()
 
 

@@ -12,7 +12,7 @@ import viser
 
 from mmlib.params import load_robot
 
-from .gui import DesignerTab
+from .gui import MAX_UPLOAD_BYTES, DesignerTab
 
 
 def is_loopback(host: str) -> bool:
@@ -27,8 +27,11 @@ def is_loopback(host: str) -> bool:
 class Designer:
     """The viser server and the tabs connected to it."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8080) -> None:
+    def __init__(
+        self, host: str = "127.0.0.1", port: int = 8080, *, max_upload_bytes: int = MAX_UPLOAD_BYTES
+    ) -> None:
         self.robot = load_robot()
+        self.max_upload_bytes = max_upload_bytes
         self.server = viser.ViserServer(host=host, port=port, label="mmdesigner")
         self.tabs: dict[int, DesignerTab] = {}
         self._lock = threading.Lock()
@@ -40,7 +43,7 @@ class Designer:
         return self.server.get_port()
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        tab = DesignerTab(client, self.robot)
+        tab = DesignerTab(client, self.robot, max_upload_bytes=self.max_upload_bytes)
         with self._lock:
             self.tabs[client.client_id] = tab
 

@@ -20,6 +20,10 @@ from mmlib.params import RobotParams
 
 ARM_Z = 0.06  # the arm is drawn above the work plane (m)
 CORNER_LABELS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+# small markers: few triangles and no shadow passes (every frame is drawn by software WebGL in CI)
+SPHERE = {"subdivisions": 1, "cast_shadow": False, "receive_shadow": False}
+PM_SAMPLES = 600  # points along P_M
+SPOT_SEGMENTS = 1000  # segments of the error-coloured spot path
 
 
 def _box(
@@ -67,7 +71,11 @@ class SceneView:
         self.client = client
         self.scene = client.scene
         self.robot = robot
+        # software WebGL (and slow GPUs) pay for every shadow pass: the designer needs none
+        self.scene.configure_default_lights(True, cast_shadow=False)
         self._build_arm(robot)
+        self._pm: Any = None
+        self._spot_path: Any = None
         self._theta_t: np.ndarray | None = None
         self._theta: np.ndarray | None = None
         self._spot: np.ndarray | None = None
@@ -91,12 +99,13 @@ class SceneView:
             position=(0.0, 0.0, -0.001),
         )
         m = arm_meshes(robot)
-        sc.add_mesh_trimesh("/arm/base", m["base"])
+        flat = {"cast_shadow": False, "receive_shadow": False}
+        sc.add_mesh_trimesh("/arm/base", m["base"], **flat)
         self.j1 = sc.add_frame("/arm/j1", show_axes=False)
-        sc.add_mesh_trimesh("/arm/j1/rear", m["rear"])
+        sc.add_mesh_trimesh("/arm/j1/rear", m["rear"], **flat)
         self.j2 = sc.add_frame("/arm/j1/j2", position=(robot.macro.l1_m, 0.0, 0.0), show_axes=False)
-        sc.add_mesh_trimesh("/arm/j1/j2/fore", m["fore"])
-        sc.add_mesh_trimesh("/arm/j1/j2/head", m["head"])
+        sc.add_mesh_trimesh("/arm/j1/j2/fore", m["fore"], **flat)
+        sc.add_mesh_trimesh("/arm/j1/j2/head", m["head"], **flat)
         fx, fy = robot.micro.field_half_m
         l2 = robot.macro.l2_m
         sq = np.array([[fx, fy], [-fx, fy], [-fx, -fy], [fx, -fy], [fx, fy]]) + np.array([l2, 0.0])
@@ -106,7 +115,7 @@ class SceneView:
             colors=(220, 40, 200),
             line_width=2.0,
         )
-        self.spot = sc.add_icosphere("/spot", radius=0.004, color=(255, 0, 0))
+        self.spot = sc.add_icosphere("/spot", radius=0.004, color=(255, 0, 0), **SPHERE)
 
     def set_field(self, robot: RobotParams) -> None:
         fx, fy = robot.micro.field_half_m
@@ -131,35 +140,48 @@ class SceneView:
             for i, k in enumerate(contour.corners()[: len(CORNER_LABELS)]):
                 x, y = contour.points[k]
                 sc.add_icosphere(
-                    f"/design/corner{i}", radius=0.006, color=(250, 160, 0), position=(x, y, 0.0)
+                    f"/design/corner{i}",
+                    radius=0.006,
+                    color=(250, 160, 0),
+                    position=(x, y, 0.0),
+                    **SPHERE,
                 )
                 sc.add_label(
                     f"/design/corner{i}/label", CORNER_LABELS[i], position=(0.0, 0.0, 0.03)
                 )
 
     def show_result(self, res: Any) -> None:
-        """P_M, the simulated spot path coloured by its error, and the arm's motion."""
-        sc = self.scene
+        """P_M, the simulated spot path coloured by its error, and the arm's motion.
+
+        The two lines are created once and then updated in place (points and colours only).
+        """
         if res.spline is not None:
-            S = np.linspace(0.0, res.spline.length, 600)
-            sc.add_line_segments(
-                "/design/PM",
-                _polyline_segments(res.spline.evaluate(S), z=0.0005),
-                colors=(30, 110, 230),
-                line_width=2.0,
-            )
+            S = np.linspace(0.0, res.spline.length, PM_SAMPLES)
+            seg = _polyline_segments(res.spline.evaluate(S), z=0.0005)
+            if self._pm is None:
+                self._pm = self.scene.add_line_segments(
+                    "/design/PM", seg, colors=(30, 110, 230), line_width=2.0
+                )
+            else:
+                self._pm.points = seg
         sim = res.sim
         if sim is None:
             return
         n = len(sim.t)
-        step = max(1, n // 1000)
-        pts = sim.spot[::step]
-        err = sim.err[::step] * 1e3
-        seg = _polyline_segments(pts, z=0.001)
+        step = max(1, -(-n // SPOT_SEGMENTS))
+        idx = np.unique(np.append(np.arange(0, n, step), n - 1))
+        err = sim.err[idx] * 1e3
+        seg = _polyline_segments(sim.spot[idx], z=0.001)
         c = error_colors(0.5 * (err[:-1] + err[1:]), max(float(np.max(sim.err)) * 1e3, 0.1))
-        sc.add_line_segments(
-            "/design/spot_path", seg, colors=np.stack([c, c], axis=1), line_width=3.0
-        )
+        colors = np.stack([c, c], axis=1)
+        if self._spot_path is None:
+            self._spot_path = self.scene.add_line_segments(
+                "/design/spot_path", seg, colors=colors, line_width=3.0
+            )
+        else:
+            with self.client.atomic():
+                self._spot_path.points = seg
+                self._spot_path.colors = colors
         self._theta_t = sim.t
         self._theta = sim.theta
         self._spot = sim.spot
