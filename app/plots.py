@@ -1,7 +1,8 @@
 """uPlot charts of one tab: spot error, joint torques, planner speed curves, micro offsets.
 
 Data are decimated (min/max per bucket, so error peaks survive) to at most ``MAX_POINTS`` points.
-uPlot cannot range over NaN, so gaps are filled before sending.
+viser sends plot data as Float64Array, so a gap is NaN (uPlot skips it when ranging and drawing):
+the split and unsplit error curves each end at their own run's duration.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-MAX_POINTS = 1200
+MAX_POINTS = 800  # a docked chart is a few hundred pixels wide
 X_LINEAR = {"x": {"time": False}}
 
 
@@ -133,29 +134,28 @@ class PlotPanel:
 
     @staticmethod
     def _error_data(sim: Any, base: Any | None, split: bool) -> tuple:
-        t_end = float(sim.t[-1])
-        if base is not None and split:
-            t_end = max(t_end, float(base.t[-1]))
+        """Common time grid over the longer run; each curve is NaN (a gap) past its own end."""
+        other = base if (base is not None and split) else None
+        t_end = float(sim.t[-1]) if other is None else max(float(sim.t[-1]), float(other.t[-1]))
         n = min(MAX_POINTS, max(len(sim.t), 2))
-        # bucket max on a common grid: each curve keeps its peaks; past its end it reads 0
+        # bucket max on a common grid: each curve keeps its peaks
         grid = np.linspace(0.0, t_end, n)
         a = _bucket_max(sim.t, sim.err * 1e3, grid)
-        b = _bucket_max(base.t, base.err * 1e3, grid) if (base is not None and split) else a * 0
+        b = _bucket_max(other.t, other.err * 1e3, grid) if other is not None else np.full(n, np.nan)
         if not split:
-            a, b = b * 0, a
+            a, b = b, a  # an unsplit design is the red curve
         return grid, a, b
 
 
 def _bucket_max(t: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Max of y over the samples nearest each grid point (0 where there are none)."""
+    """Max of |y| over the samples nearest each grid point; NaN past t[-1] (uPlot: a gap)."""
+    t = np.asarray(t, dtype=float)
+    y = np.abs(np.asarray(y, dtype=float))
     k = np.clip(np.searchsorted(grid, t), 0, len(grid) - 1)
-    out = np.zeros(len(grid))
-    np.maximum.at(out, k, np.abs(y))
-    # grid points without samples (when the grid is finer than t) take the nearest sample's value
-    has = np.zeros(len(grid), dtype=bool)
-    has[k] = True
-    if not np.all(has) and np.any(has):
-        inside = grid <= t[-1]
-        fill = np.interp(grid, t, np.abs(y))
-        out = np.where(has, out, np.where(inside, fill, 0.0))
-    return out
+    out = np.full(len(grid), -np.inf)
+    np.maximum.at(out, k, y)
+    # grid points without samples (a grid finer than t) take the interpolated value
+    fill = np.interp(grid, t, y)
+    out = np.where(np.isfinite(out), out, fill)
+    # the grid point just past the end may hold the last samples: keep the curve up to t[-1]
+    return np.where(grid <= t[-1] + 0.5 * (grid[1] - grid[0] if len(grid) > 1 else 0), out, np.nan)
