@@ -484,12 +484,10 @@ class DesignerTab:
     def _rebuild_knot_handles(self, select: int | None = None) -> None:
         """Recreate the knot gizmos (knot count changed) and the knot dropdown."""
         sc = self.client.scene
-        for h in self._knot_handles:
+        for h in (*self._knot_handles, *self._knot_dots):
             h.remove()
         self._knot_handles = []
         self._knot_dots = []
-        with contextlib.suppress(Exception):
-            sc.remove_by_name("/knots")
         ks = self._knots()
         if ks is None:
             return

@@ -7,7 +7,6 @@ animating it is two ``wxyz`` assignments per frame.
 
 from __future__ import annotations
 
-import contextlib
 from typing import Any
 
 import numpy as np
@@ -75,6 +74,7 @@ class SceneView:
         self.scene.configure_default_lights(True, cast_shadow=False)
         self._build_arm(robot)
         self._pm: Any = None
+        self._corners: list[Any] = []
         self._spot_path: Any = None
         self._theta_t: np.ndarray | None = None
         self._theta: np.ndarray | None = None
@@ -134,18 +134,19 @@ class SceneView:
                 colors=(30, 30, 30),
                 line_width=2.5,
             )
-            for i in range(len(CORNER_LABELS)):
-                with contextlib.suppress(Exception):
-                    sc.remove_by_name(f"/design/corner{i}")
+            for h in self._corners:
+                h.remove()  # its label goes with it
+            self._corners = []
             for i, k in enumerate(contour.corners()[: len(CORNER_LABELS)]):
                 x, y = contour.points[k]
-                sc.add_icosphere(
+                h = sc.add_icosphere(
                     f"/design/corner{i}",
                     radius=0.006,
                     color=(250, 160, 0),
                     position=(x, y, 0.0),
                     **SPHERE,
                 )
+                self._corners.append(h)
                 sc.add_label(
                     f"/design/corner{i}/label", CORNER_LABELS[i], position=(0.0, 0.0, 0.03)
                 )

@@ -1,0 +1,260 @@
+"""Faults, load and bad input in a real browser: every bad input is a notification naming the
+problem while the last good result stays; closed tabs, worker exceptions and reconnects leave the
+server serving the others; five tabs computing at once see only their own results; a soak of 200
+recomputes leaks neither threads nor memory."""
+
+from __future__ import annotations
+
+import gc
+import os
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import psutil
+import pytest
+
+import app.gui as gui_mod
+
+from .harness import open_tab, set_number, status, wait_result
+
+pytestmark = pytest.mark.browser
+
+CAP_BYTES = 200_000  # a small upload cap so the "huge file" case stays quick
+GOOD_CSV = b"x_mm,y_mm\n800,-150\n1000,-150\n1000,50\n800,50\n800,-150\n"
+
+
+@pytest.fixture(scope="module")
+def server():
+    with designer_with_cap() as d:
+        yield d
+
+
+def designer_with_cap():
+    import contextlib
+
+    from app.main import Designer
+
+    @contextlib.contextmanager
+    def cm():
+        d = Designer("127.0.0.1", 0, max_upload_bytes=CAP_BYTES)
+        try:
+            yield d
+        finally:
+            d.stop()
+
+    return cm()
+
+
+def wait_until(cond, timeout_s: float = 30.0, what: str = "condition") -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def open_own(browser, server, width=900, height=600):
+    """A new tab and its server-side DesignerTab."""
+    before = set(server.tabs)
+    p = open_tab(browser, server.port, width, height)
+    wait_until(lambda: set(server.tabs) - before, what="the new tab on the server")
+    (cid,) = set(server.tabs) - before
+    return p, server.tabs[cid]
+
+
+def only_tab(server):
+    assert len(server.tabs) == 1
+    return next(iter(server.tabs.values()))
+
+
+def upload(page, name: str, data: bytes, mime: str = "text/csv") -> None:
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": name, "mimeType": mime, "buffer": data}]
+    )
+
+
+def expect_notification(page, text: str, timeout_ms: int = 30_000) -> None:
+    page.get_by_text(text, exact=False).first.wait_for(state="visible", timeout=timeout_ms)
+
+
+BAD_FILES = [
+    ("binary.csv", bytes(range(256)) * 8, "binary data"),
+    ("nan.csv", b"x_mm,y_mm\n800,-100\nnan,0\n900,0\n", "must be a finite number"),
+    ("shape.exe", b"MZ\x90\x00", "unsupported file type"),
+    ("huge.csv", b"x_mm,y_mm\n" + b"800,-100\n" * (CAP_BYTES // 9 + 10), "file too large"),
+]
+
+
+@pytest.mark.parametrize(("name", "data", "says"), BAD_FILES, ids=[b[0] for b in BAD_FILES])
+def test_bad_file_is_named_and_the_design_stays(server, page, name, data, says):
+    tab = only_tab(server)
+    wait_until(lambda: not tab.worker.busy, what="an idle worker")
+    before_state, before_shown, st = tab.state, tab._shown, status(page)
+    upload(page, name, data)
+    expect_notification(page, says)
+    assert tab.state is before_state  # the design did not change
+    assert tab._shown is before_shown
+    assert status(page)["gen"] == st["gen"]
+
+
+GEOMETRY = [
+    ("far.csv", b"x_mm,y_mm\n3000,0\n3200,0\n3200,200\n", "unreachable", "outside the arm"),
+    (
+        "bowtie.csv",
+        b"x_mm,y_mm\n800,-100\n950,50\n950,-100\n800,50\n800,-100\n",
+        "invalid",
+        "crosses itself",
+    ),
+]
+
+
+@pytest.mark.parametrize(("name", "data", "st", "says"), GEOMETRY, ids=[g[0] for g in GEOMETRY])
+def test_bad_geometry_is_named_and_the_last_good_result_stays(server, page, name, data, st, says):
+    tab = only_tab(server)
+    upload(page, "good.csv", GOOD_CSV)
+    good = wait_result(page, 0)
+    wait_until(lambda: not tab.worker.busy and tab._shown is not None, what="a good result")
+    shown = tab._shown
+    upload(page, name, data)
+    after = wait_result(page, int(good["gen"]))
+    assert after["status"] == st
+    expect_notification(page, says)
+    assert tab._shown is shown  # the plots and the exports still hold the last good result
+    # and the next good input computes again
+    upload(page, "good.csv", GOOD_CSV)
+    again = wait_result(page, int(after["gen"]))
+    assert again["status"] in ("ok", "field")
+
+
+def test_uploaded_names_are_never_paths(server, page, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tab = only_tab(server)
+    before = status(page)
+    upload(page, "../../etc/passwd.csv", GOOD_CSV)
+    wait_result(page, int(before["gen"]))
+    assert tab.state.contour.name == "passwd"
+    assert tab.state.source.filename == "../../etc/passwd.csv"  # kept as a label only
+    assert list(tmp_path.iterdir()) == []  # nothing written where we stand
+    assert not Path(tmp_path.parent.parent / "etc" / "passwd.csv").exists()
+
+
+def test_exception_inside_the_worker_is_a_notification_and_the_tab_recovers(
+    server, page, monkeypatch
+):
+    tab = only_tab(server)
+    wait_until(lambda: not tab.worker.busy, what="an idle worker")
+    real = gui_mod.run
+    calls = {"n": 0}
+
+    def flaky(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("injected core failure")
+        return real(*a, **k)
+
+    monkeypatch.setattr(gui_mod, "run", flaky)
+    before = status(page)
+    page.get_by_role("button", name="Add knot").click()
+    failed = wait_result(page, int(before["gen"]))
+    assert failed["status"] == "error"
+    expect_notification(page, "injected core failure")
+    assert tab.worker._thread.is_alive()
+    page.get_by_role("button", name="Add knot").click()
+    ok = wait_result(page, int(failed["gen"]))
+    assert ok["status"] in ("ok", "field")
+
+
+def test_tab_closed_mid_computation_and_a_reconnect(server, browser, page):
+    a = only_tab(server)
+    b_page, b = open_own(browser, server)
+    gate = threading.Event()
+    real = b._compute
+
+    def slow(req, progress):  # hold the job so the tab closes while it runs
+        gate.wait(10)
+        return real(req, progress)
+
+    b.worker._compute = slow
+    set_number(b_page, "Knot s (mm)", float(b_page.get_by_label("Knot s (mm)").input_value()) + 3)
+    wait_until(lambda: b.worker.busy, what="B computing")
+    b_page.close()
+    wait_until(lambda: b.client.client_id not in server.tabs, what="B removed")
+    gate.set()
+    wait_until(lambda: not b.worker._thread.is_alive(), 5, "B's worker thread to end")
+    wait_until(lambda: not b.pacer._thread.is_alive(), 5, "B's pacer thread to end")
+    # A still computes
+    before = status(page)
+    page.get_by_role("button", name="Add knot").click()
+    assert wait_result(page, int(before["gen"]))["status"] in ("ok", "field")
+    # a reload is a new connection: the old tab goes, the new one opens on the reference
+    old_id = a.client.client_id
+    page.reload()
+    wait_result(page, 0)
+    wait_until(lambda: old_id not in server.tabs and len(server.tabs) == 1, what="reconnect")
+    assert abs(float(status(page)["lengthM"]) - 0.730868) < 1e-5
+
+
+def test_five_tabs_at_once_see_their_own_results(server, browser, page):
+    tabs = [(page, only_tab(server))] + [open_own(browser, server, 700, 500) for _ in range(4)]
+    try:
+        s0 = float(page.get_by_label("Knot s (mm)", exact=True).input_value())
+        for rnd in range(2):
+            gens = [int(status(p)["gen"]) for p, _ in tabs]
+            want = [round(s0 + 4.0 * k + 1.5 * rnd + 1.0, 3) for k in range(len(tabs))]
+            for (p, _), v in zip(tabs, want, strict=True):  # all five in flight together
+                inp = p.get_by_label("Knot s (mm)", exact=True)
+                inp.fill(str(v))
+                inp.press("Enter")
+            for (p, t), g, v in zip(tabs, gens, want, strict=True):
+                st = wait_result(p, g, timeout_ms=90_000)
+                wait_until(lambda t=t: not t.worker.busy, 60, "an idle worker")
+                assert abs(t.state.knots_s[1] * 1e3 - v) < 1e-6  # its own knot
+                res = t._shown.res
+                assert abs(res.knots_s[1] * 1e3 - v) < 1e-6  # the result shown is its own
+                assert st["maxErrMm"] == str(res.summary["max_err_mm"])
+                assert (
+                    abs(float(p.get_by_label("Knot s (mm)", exact=True).input_value()) - v) < 1e-6
+                )
+        errs = {t._shown.res.summary["max_err_mm"] for _, t in tabs}
+        assert len(errs) == len(tabs)  # five different designs, five different results
+    finally:
+        for p, _ in tabs[1:]:
+            p.close()
+    wait_until(lambda: len(server.tabs) == 1, what="the four extra tabs removed")
+
+
+def test_soak_200_recomputes_no_thread_or_memory_leak(server, page):
+    tab = only_tab(server)
+    proc = psutil.Process(os.getpid())
+    ks = tab._knots()
+    s1 = ks[1]
+
+    def recompute(k: int) -> None:
+        tab._move_knot(1, s1 + (0.002 if k % 2 else 0.0) + 1e-6 * k)
+        r = tab.worker.wait(timeout=60)
+        assert r is not None and r.ok
+
+    for k in range(20):  # warm up (caches, first allocations)
+        recompute(k)
+    tab.pacer.wait_idle()
+    gc.collect()
+    rss0, threads0 = proc.memory_info().rss, threading.active_count()
+    t0 = time.monotonic()
+    for k in range(200):
+        recompute(k)
+    tab.pacer.wait_idle()
+    elapsed = time.monotonic() - t0
+    gc.collect()
+    rss1, threads1 = proc.memory_info().rss, threading.active_count()
+    print(
+        f"soak: 200 recomputes in {elapsed:.1f} s, RSS {rss0 / 1e6:.1f} → {rss1 / 1e6:.1f} MB, "
+        f"threads {threads0} → {threads1}, load {os.getloadavg()[0]:.2f}"
+    )
+    assert elapsed < 180
+    assert threads1 <= threads0
+    assert rss1 < 1.10 * rss0
+    st = wait_result(page, 0)
+    assert int(st["gen"]) == tab.worker.generation  # the browser kept up with the last one
+    assert np.isfinite(float(st["maxErrMm"]))
