@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib
 import itertools
+import logging
 import math
 import os
 import sys
@@ -200,6 +201,11 @@ def open_client(scheduler: str | None, n_workers: int | None):
         processes=True,
         dashboard_address=None,
         host="127.0.0.1",
+        # our own private cluster: task errors come back as exceptions; its workers' log noise
+        # (e.g. heartbeats racing the shutdown) is not the user's business
+        silence_logs=logging.CRITICAL,
+        # one process per core already: a BLAS thread pool in each would only oversubscribe
+        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"},
     )
     return distributed.Client(cluster), cluster
 
