@@ -771,16 +771,18 @@ class DesignerTab:
             f"Result: {status}", message + " (the last good result stays on screen)", error=True
         )
 
-    @staticmethod
     def _status_html(
-        gen: int, status: str, busy: bool, note: str = "", summary: dict | None = None
+        self, gen: int, status: str, busy: bool, note: str = "", summary: dict | None = None
     ) -> str:
+        """The status line; its data-* attributes are what the browser tests read."""
+        client_id = self.client.client_id
         err = "" if summary is None else summary.get("max_err_mm")
         text = {"ok": "✓ result", "running": "…", "field": "⚠ field"}.get(status, "✗ " + status)
         if summary is not None and err is not None:
             text += f" — max error {err:.3f} mm, {summary.get('duration_s', 0):.3f} s"
         return (
-            f'<div id="mm-status" data-gen="{gen}" data-status="{html.escape(status)}" '
+            f'<div id="mm-status" data-client="{client_id}" data-gen="{gen}" '
+            f'data-status="{html.escape(status)}" '
             f'data-busy="{int(busy)}" data-max-err-mm="{err}" '
             f'data-length-m="{"" if summary is None else summary.get("path_length_m")}" '
             f'data-n-knots="{"" if summary is None else summary.get("n_knots")}" '

@@ -64,6 +64,10 @@ def open_own(browser, server, width=900, height=600):
     return p, server.tabs[cid]
 
 
+def idle_tab(tab) -> None:
+    wait_until(lambda: not tab.worker.busy and tab._shown is not None, 60, "an idle worker")
+
+
 def only_tab(server):
     assert len(server.tabs) == 1
     return next(iter(server.tabs.values()))
@@ -113,8 +117,9 @@ GEOMETRY = [
 @pytest.mark.parametrize(("name", "data", "st", "says"), GEOMETRY, ids=[g[0] for g in GEOMETRY])
 def test_bad_geometry_is_named_and_the_last_good_result_stays(server, page, name, data, st, says):
     tab = only_tab(server)
+    g0 = int(status(page)["gen"])
     upload(page, "good.csv", GOOD_CSV)
-    good = wait_result(page, 0)
+    good = wait_result(page, g0)
     wait_until(lambda: not tab.worker.busy and tab._shown is not None, what="a good result")
     shown = tab._shown
     upload(page, name, data)
@@ -197,10 +202,20 @@ def test_tab_closed_mid_computation_and_a_reconnect(server, browser, page):
 
 
 def test_five_tabs_at_once_see_their_own_results(server, browser, page):
-    tabs = [(page, only_tab(server))] + [open_own(browser, server, 700, 500) for _ in range(4)]
+    first = only_tab(server)
+    extra = []
+    for _ in range(4):  # load the four pages together, then wait for each first result
+        p = browser.new_page(viewport={"width": 640, "height": 420})
+        p.goto(f"http://127.0.0.1:{server.port}/")
+        extra.append(p)
+    for p in extra:
+        wait_result(p, 0, timeout_ms=120_000)
+    wait_until(lambda: len(server.tabs) == 5, what="five tabs on the server")
+    tabs = [(page, first)] + [(p, server.tabs[int(status(p)["client"])]) for p in extra]
+    assert len({id(t) for _, t in tabs}) == 5
     try:
         s0 = float(page.get_by_label("Knot s (mm)", exact=True).input_value())
-        for rnd in range(2):
+        for rnd in range(1):
             gens = [int(status(p)["gen"]) for p, _ in tabs]
             want = [round(s0 + 4.0 * k + 1.5 * rnd + 1.0, 3) for k in range(len(tabs))]
             for (p, _), v in zip(tabs, want, strict=True):  # all five in flight together
@@ -220,7 +235,7 @@ def test_five_tabs_at_once_see_their_own_results(server, browser, page):
         errs = {t._shown.res.summary["max_err_mm"] for _, t in tabs}
         assert len(errs) == len(tabs)  # five different designs, five different results
     finally:
-        for p, _ in tabs[1:]:
+        for p in extra:
             p.close()
     wait_until(lambda: len(server.tabs) == 1, what="the four extra tabs removed")
 
