@@ -25,7 +25,7 @@ from mmlib import knots as mk
 from mmlib.contour import Contour, ContourError
 from mmlib.export import simulation_csv, trajectory_csv
 from mmlib.params import ASSETS_DIR, RobotParams
-from mmlib.pipeline import PlanOptions, run
+from mmlib.pipeline import PlanOptions, geometry_problem, run
 
 from .dualarm_tab import DualArmTab
 from .pacer import Pacer
@@ -350,10 +350,18 @@ class DesignerTab:
         self.state = self.state.replace(contour=contour, source=src, placement=pl)
         self._contour_changed()
 
+    def _check_geometry(self, contour: Contour) -> None:
+        """Refuse a contour the arm cannot work (out of reach, dead zone, crossing itself) before
+        it replaces the design: the previous design stays and the message names the problem."""
+        bad = geometry_problem(contour, self.robot)
+        if bad is not None:
+            raise ContourError(f"{bad[0]}: {bad[1]}")
+
     def _on_upload(self, _e: Any) -> None:
         f = self.upload.value
         self._check_size(f.name, f.content)
         contour, pl, ext, notes = load_source(f.content, f.name, None, self.robot)
+        self._check_geometry(contour)
         src = Source(ext, f.name, f.content if ext != "csv" else b"")
         self.state = self.state.replace(contour=contour, source=src, placement=pl)
         self._contour_changed()
@@ -377,6 +385,15 @@ class DesignerTab:
             tuple(self.pl_offset.value), float(self.pl_rot.value), float(self.pl_scale.value)
         )
         contour, pl, _, _ = load_source(st.source.data, st.source.filename, pl, self.robot)
+        try:
+            self._check_geometry(contour)
+        except ContourError:
+            if st.placement is not None and st.placement.offset_mm is not None:
+                with self._sync():  # put the fields back to the placement still in force
+                    self.pl_offset.value = st.placement.offset_mm
+                    self.pl_rot.value = st.placement.rotation_deg
+                    self.pl_scale.value = st.placement.scale
+            raise
         self.state = st.replace(contour=contour, placement=pl)
         self._contour_changed()
 
@@ -627,6 +644,7 @@ class DesignerTab:
             closed=what == "close",
             name="drawn",
         )
+        self._check_geometry(contour)  # (the clicked points stay for an undo)
         self.state = self.state.replace(
             contour=contour, source=Source("drawn", "drawn"), placement=None
         )

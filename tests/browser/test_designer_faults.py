@@ -122,14 +122,16 @@ def test_bad_geometry_is_named_and_the_last_good_result_stays(server, page, name
     good = wait_result(page, g0)
     wait_until(lambda: not tab.worker.busy and tab._shown is not None, what="a good result")
     shown = tab._shown
+    before_state = tab.state
     upload(page, name, data)
-    after = wait_result(page, int(good["gen"]))
-    assert after["status"] == st
     expect_notification(page, says)
+    expect_notification(page, st)  # the status word leads the message
+    assert tab.state is before_state  # refused before it replaced the design
     assert tab._shown is shown  # the plots and the exports still hold the last good result
+    assert status(page)["gen"] == good["gen"]  # nothing was recomputed
     # and the next good input computes again
     upload(page, "good.csv", GOOD_CSV)
-    again = wait_result(page, int(after["gen"]))
+    again = wait_result(page, int(good["gen"]))
     assert again["status"] in ("ok", "field")
 
 
