@@ -170,7 +170,6 @@ def monte_carlo_design(design, **kw) -> MonteCarloResult:
     """Plan ``design`` (a :class:`mmlib.pipeline.Design`) with the nominal robot and run
     :func:`monte_carlo` on its trajectory with the pipeline's simulation options."""
     from .pipeline import run
-    from .simulate import MicroMode
 
     res = run(design)
     if res.traj is None:
@@ -189,14 +188,9 @@ def monte_carlo_design(design, **kw) -> MonteCarloResult:
             message=res.message,
         )
     o = design.options
-    sopt = SimOptions(
-        split=o.split,
-        micro_mode=MicroMode(o.micro_mode),
-        voltage_limit=o.voltage_limit,
-        encoder_quantization=o.encoder_quantization,
-        galvo_feedback=o.galvo_feedback,
+    return monte_carlo(
+        res.traj, design.robot, o.sim_options(), design.contour if o.split else None, **kw
     )
-    return monte_carlo(res.traj, design.robot, sopt, design.contour if o.split else None, **kw)
 
 
 __all__ = [

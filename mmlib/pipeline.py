@@ -70,6 +70,16 @@ class PlanOptions:
         if not (1e-5 <= self.grid_step_m <= 0.1):
             raise ValueError("grid step must lie between 0.01 mm and 100 mm")
 
+    def sim_options(self) -> SimOptions:
+        """The simulation's share of these options."""
+        return SimOptions(
+            split=self.split,
+            micro_mode=MicroMode(self.micro_mode),
+            voltage_limit=self.voltage_limit,
+            encoder_quantization=self.encoder_quantization,
+            galvo_feedback=self.galvo_feedback,
+        )
+
 
 @dataclass(frozen=True)
 class Design:
@@ -287,14 +297,7 @@ def run(design: Design, progress: Progress | None = None) -> PipelineResult:
     report(0.4)
     # --- simulate --------------------------------------------------------------------------
     t2 = time.perf_counter()
-    sopt = SimOptions(
-        split=opt.split,
-        micro_mode=MicroMode(opt.micro_mode),
-        voltage_limit=opt.voltage_limit,
-        encoder_quantization=opt.encoder_quantization,
-        galvo_feedback=opt.galvo_feedback,
-    )
-    sim = simulate(traj, robot, sopt, target_at=contour.at if opt.split else None)
+    sim = simulate(traj, robot, opt.sim_options(), target_at=contour.at if opt.split else None)
     tm["simulate"] = (time.perf_counter() - t2) * 1e3
     baseline = None
     if opt.with_baseline and opt.split:
