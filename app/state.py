@@ -25,6 +25,9 @@ PLANNERS = ("paper", "optimal")
 # auto: periodic for closed contours, natural for open ones
 END_CONDITIONS = ("auto", "natural", "clamped", "periodic")
 MICRO_MODES = ("interp", "feedforward")
+# spline: P_M through the knots | optimized: field-aware knots for the fastest plan | lowpass: filter
+SPLIT_METHODS = ("spline", "optimized", "lowpass")
+LOWPASS_CUTOFF_MM = (0.1, 10_000.0)  # the core's range (0: automatic, from the field)
 DRAWING_KINDS = ("svg", "dxf")  # files that get an editable placement
 SOURCE_KINDS = ("csv", "svg", "dxf", "drawn", "asset", "design")
 
@@ -71,6 +74,14 @@ class Params:
     micro_mode: str = "interp"
     voltage_limit: bool = True
     encoder_quantization: bool = False
+    split_method: str = "spline"  # see SPLIT_METHODS; only "spline" uses the design's knots
+    lowpass_cutoff_mm: float = 0.0  # low-pass cut-off wavelength; 0: automatic (from the field)
+    galvo_feedback: bool = False  # outer loop on the mirrors' angle sensors
+
+    @property
+    def uses_knots(self) -> bool:
+        """True when the design's knots define P_M (other split methods place their own)."""
+        return self.split_method == "spline"
 
     @staticmethod
     def from_robot(robot: RobotParams, **changes: Any) -> Params:
@@ -97,6 +108,14 @@ class Params:
             raise DesignFileError(f"end condition must be one of {', '.join(END_CONDITIONS)}")
         if self.micro_mode not in MICRO_MODES:
             raise DesignFileError(f"micro mode must be one of {', '.join(MICRO_MODES)}")
+        if self.split_method not in SPLIT_METHODS:
+            raise DesignFileError(f"split method must be one of {', '.join(SPLIT_METHODS)}")
+        lo, hi = LOWPASS_CUTOFF_MM
+        c = self.lowpass_cutoff_mm
+        if not (math.isfinite(c) and (c == 0 or lo <= c <= hi)):
+            raise DesignFileError(
+                f"low-pass cut-off must be 0 (automatic) or lie between {lo:g} and {hi:g} mm"
+            )
         if not 0 < self.alpha <= 1:
             raise DesignFileError("alpha must lie in (0, 1]")
         for name in ("tau_limit_Nm", "kp", "kv"):
@@ -200,8 +219,12 @@ class DesignState:
             micro_mode=p.micro_mode,
             voltage_limit=p.voltage_limit,
             encoder_quantization=p.encoder_quantization,
+            split_method=p.split_method,
+            lowpass_cutoff_m=p.lowpass_cutoff_mm * 1e-3 if p.lowpass_cutoff_mm > 0 else None,
+            galvo_feedback=p.galvo_feedback,
         )
-        knots = None if self.knots_s is None else np.asarray(self.knots_s)
+        # optimized / lowpass place their own knots (given knots would override "optimized")
+        knots = None if self.knots_s is None or not p.uses_knots else np.asarray(self.knots_s)
         return Design(contour=self.contour, knots_s=knots, robot=p.robot(base_robot), options=opts)
 
     # --- JSON ---------------------------------------------------------------------------------
@@ -313,6 +336,8 @@ def _params_from_dict(d: Any) -> Params:
                 kw[k] = str(v)
             elif k == "speed_cap_m_s":
                 kw[k] = None if v is None else float(v)
+            elif k == "lowpass_cutoff_mm":
+                kw[k] = 0.0 if v is None else float(v)
             else:
                 kw[k] = float(v)
     except (TypeError, ValueError) as exc:

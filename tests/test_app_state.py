@@ -81,3 +81,46 @@ def test_default_state_runs_ok_and_split_beats_unsplit():
     base = run(st.to_design(ROBOT, split=False))
     assert res.status == "ok" and base.status == "ok"
     assert res.summary["max_err_mm"] < 1.0 < base.summary["max_err_mm"]
+
+
+def test_split_method_cutoff_and_galvo_loop_round_trip_and_reach_the_core():
+    st = reference_state().with_knots([0.0, 0.2, 0.5, 0.730867927612304])
+    st = st.replace(
+        params=Params.from_robot(
+            ROBOT, split_method="lowpass", lowpass_cutoff_mm=80.0, galvo_feedback=True
+        )
+    )
+    back = DesignState.from_json(st.to_json())
+    assert back.params == st.params and back.knots_s == st.knots_s
+    o = back.to_design(ROBOT)
+    assert o.options.split_method == "lowpass" and o.options.galvo_feedback
+    assert o.options.lowpass_cutoff_m == pytest.approx(0.08)
+    assert o.knots_s is None  # only the spline method uses the design's knots
+    auto = st.replace(params=Params.from_robot(ROBOT, split_method="optimized"))
+    assert auto.to_design(ROBOT).options.lowpass_cutoff_m is None  # 0: from the field
+    assert auto.to_design(ROBOT).knots_s is None
+    spline = st.replace(params=Params.from_robot(ROBOT))
+    assert spline.to_design(ROBOT).knots_s is not None
+
+
+def test_old_design_file_without_the_new_keys_loads_with_defaults():
+    d = reference_state().to_dict()
+    for k in ("split_method", "lowpass_cutoff_mm", "galvo_feedback"):
+        del d["params"][k]
+    p = DesignState.from_json(json.dumps(d)).params
+    assert (p.split_method, p.lowpass_cutoff_mm, p.galvo_feedback) == ("spline", 0.0, False)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("split_method", "magic", "split method"),
+        ("lowpass_cutoff_mm", 0.01, "cut-off"),
+        ("galvo_feedback", "on", "true or false"),
+    ],
+)
+def test_bad_new_parameters_name_the_problem(key, value, message):
+    d = reference_state().to_dict()
+    d["params"][key] = value
+    with pytest.raises(DesignFileError, match=message):
+        DesignState.from_json(json.dumps(d))
