@@ -35,6 +35,7 @@ from .state import (
     END_CONDITIONS,
     MICRO_MODES,
     PLANNERS,
+    SPLIT_METHODS,
     DesignFileError,
     DesignState,
     Params,
@@ -64,6 +65,8 @@ def default_params(robot: RobotParams) -> Params:
         micro_mode=o.micro_mode,
         voltage_limit=o.voltage_limit,
         encoder_quantization=o.encoder_quantization,
+        split_method=o.split_method,
+        galvo_feedback=o.galvo_feedback,
     )
 
 
@@ -97,6 +100,23 @@ class Request:
 
 
 @dataclass(frozen=True)
+class AnalysisRequest:
+    kind: str  # "speed" (max_feasible_speed) | "mc" (Monte Carlo)
+    state: DesignState
+    robot: RobotParams
+
+
+@dataclass(frozen=True)
+class AnalysisOutcome:
+    kind: str
+    value: Any  # SpeedResult | MonteCarloResult
+    speed_cap_m_s: float | None  # the process speed of the analysed design
+
+
+MC_RUNS = 100
+
+
+@dataclass(frozen=True)
 class Outcome:
     res: Any  # PipelineResult
     baseline: Any | None  # unsplit PipelineResult for the comparison plot
@@ -127,6 +147,9 @@ class DesignerTab:
         self._knot_handles: list[Any] = []
         self._knot_dots: list[Any] = []
         self._drag_last = 0.0
+        self._result_knots: Any = None  # knots placed by the optimized / lowpass split
+        self._knots_cloud: Any = None  # their read-only dots
+        self._found_speed: Any = None  # the SpeedResult of "Find max speed" (or None)
         data = DEFAULT_CONTOUR.read_bytes()
         contour, _, _, _ = load_source(data, DEFAULT_CONTOUR.name, None, robot)
         self.state = DesignState(
@@ -142,6 +165,12 @@ class DesignerTab:
             on_progress=self._on_progress,
             on_start=self._on_start,
             name=f"mm-worker-{client.client_id}",
+        )
+        # on-demand analyses: their own worker, so a long one never delays the design's results
+        self.analysis: Worker[AnalysisRequest, AnalysisOutcome] = Worker(
+            _compute_analysis,
+            self._apply_analysis,
+            name=f"mm-analysis-{client.client_id}",
         )
         # scene updates travel after the plots, paced to the browser's frames (see app.pacer)
         self.pacer = Pacer(
@@ -192,6 +221,8 @@ class DesignerTab:
             self.knot_add = gui.add_button("Add knot")
             self.knot_remove = gui.add_button("Remove knot")
             self.knot_auto = gui.add_button("Auto-place knots")
+            self.knot_note = gui.add_markdown("")
+            self.knot_note.visible = False
         with gui.add_folder("Parameters", expand_by_default=False):
             p = self.state.params
             self.p_speed = gui.add_number(
@@ -210,11 +241,44 @@ class DesignerTab:
                 "Micro period (ms)", p.micro_period_ms, min=0.001, step=0.01
             )
             self.p_split = gui.add_checkbox("Split (macro on P_M)", p.split)
+            self.p_method = gui.add_dropdown(
+                "Split method",
+                SPLIT_METHODS,
+                initial_value=p.split_method,
+                hint="spline: through the knots; optimized: field-aware knots for the fastest "
+                "plan; lowpass: low-pass filtered contour",
+            )
+            self.p_cutoff = gui.add_number(
+                "Low-pass cut-off (mm)",
+                p.lowpass_cutoff_mm,
+                min=0.0,
+                step=1.0,
+                hint="cut-off wavelength of the lowpass split; 0: automatic (from the field)",
+            )
+            self.p_galvo = gui.add_checkbox(
+                "Galvo angle loop",
+                p.galvo_feedback,
+                hint="outer loop on the mirrors' angle sensors (feedforward micro mode)",
+            )
             self.p_end = gui.add_dropdown("End condition", END_CONDITIONS, initial_value=p.end)
             self.p_micro = gui.add_dropdown("Micro mode", MICRO_MODES, initial_value=p.micro_mode)
             self.p_volt = gui.add_checkbox("Voltage limit ±10 V", p.voltage_limit)
             self.p_enc = gui.add_checkbox("Encoder quantization", p.encoder_quantization)
             self.p_grid = gui.add_number("Grid step (mm)", p.grid_step_mm, min=0.01, step=0.1)
+        with gui.add_folder("Analyses", expand_by_default=False):
+            self.a_speed = gui.add_button(
+                "Find max speed",
+                hint="the process speed if it works, else the highest that does (bisection)",
+            )
+            self.a_mc = gui.add_button(
+                f"Monte Carlo ({MC_RUNS} runs)",
+                hint="max spot error over plants with ±20 % macro and ±10 % micro mismatch",
+            )
+            self.a_apply = gui.add_button("Apply found speed", disabled=True)
+            self.a_result = gui.add_markdown(
+                "Runs in the background, one analysis at a time per tab; a new press "
+                "supersedes the result of the one before."
+            )
         with gui.add_folder("Playback"):
             self.play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
             self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
@@ -262,6 +326,9 @@ class DesignerTab:
             self.p_tmac,
             self.p_tmic,
             self.p_split,
+            self.p_method,
+            self.p_cutoff,
+            self.p_galvo,
             self.p_end,
             self.p_micro,
             self.p_volt,
@@ -269,6 +336,9 @@ class DesignerTab:
             self.p_grid,
         ):
             h.on_update(self._guard(self._on_params))
+        self.a_speed.on_click(self._guard(lambda _e: self._run_analysis("speed")))
+        self.a_mc.on_click(self._guard(lambda _e: self._run_analysis("mc")))
+        self.a_apply.on_click(self._guard(self._on_apply_speed))
         self.play.on_click(lambda _e: setattr(self, "_playing", True))
         self.pause.on_click(lambda _e: setattr(self, "_playing", False))
         self.time.on_update(
@@ -413,14 +483,21 @@ class DesignerTab:
             micro_mode=str(self.p_micro.value),
             voltage_limit=bool(self.p_volt.value),
             encoder_quantization=bool(self.p_enc.value),
+            split_method=str(self.p_method.value),
+            lowpass_cutoff_mm=float(self.p_cutoff.value or 0.0),
+            galvo_feedback=bool(self.p_galvo.value),
         ).validate()
 
     def _on_params(self, _e: Any) -> None:
         params = self._params_from_gui()
         params.robot(self.robot)  # raises ValueError naming a bad value
+        method_changed = params.split_method != self.state.params.split_method
         self._set_state(self.state.replace(params=params))
         robot = params.robot(self.robot)
         self.pacer.submit("field", lambda: self.scene.set_field(robot))
+        if method_changed:
+            self._result_knots = None
+            self._rebuild_knot_handles()
 
     def _params_to_gui(self, p: Params) -> None:
         with self._sync():
@@ -439,6 +516,9 @@ class DesignerTab:
             self.p_volt.value = p.voltage_limit
             self.p_enc.value = p.encoder_quantization
             self.p_grid.value = p.grid_step_mm
+            self.p_method.value = p.split_method
+            self.p_cutoff.value = p.lowpass_cutoff_mm
+            self.p_galvo.value = p.galvo_feedback
 
     # --- knots -------------------------------------------------------------------------------
     def _knots(self) -> list[float] | None:
@@ -496,7 +576,39 @@ class DesignerTab:
         with self._sync():
             if ks is not None and 0 <= i < len(ks):
                 self.knot_s.value = round(ks[i] * 1e3, 4)
-                self.knot_s.disabled = not 0 < i < len(ks) - 1
+                self.knot_s.disabled = not (self.state.params.uses_knots and 0 < i < len(ks) - 1)
+
+    def _show_knot_mode(self) -> bool:
+        """Knot editing on (spline split) or off with a note and the result's knots read-only
+        (optimized / lowpass place their own knots). Returns True when the knots are editable."""
+        p = self.state.params
+        editable = p.uses_knots
+        if self._knots_cloud is not None:
+            self._knots_cloud.remove()
+            self._knots_cloud = None
+        with self._sync():
+            for h in (self.knot_sel, self.knot_add, self.knot_remove, self.knot_auto):
+                h.disabled = not editable
+            if not editable:
+                self.knot_s.disabled = True
+        self.knot_note.visible = not editable
+        if editable:
+            return True
+        ks = self._result_knots
+        n = "…" if ks is None else str(len(ks))
+        self.knot_note.content = (
+            f"**{p.split_method}** split: it places its own knots ({n}, grey dots, read-only); "
+            "the knots above are kept for the spline method."
+        )
+        if ks is not None and len(ks):
+            pts = self.state.contour.at(np.asarray(ks))
+            self._knots_cloud = self.client.scene.add_point_cloud(
+                "/knots/result",
+                np.column_stack([pts, np.full(len(pts), 0.002)]),
+                colors=(110, 110, 110),
+                point_size=0.008,
+            )
+        return False
 
     def _rebuild_knot_handles(self, select: int | None = None) -> None:
         """Recreate the knot gizmos (knot count changed) and the knot dropdown."""
@@ -505,6 +617,8 @@ class DesignerTab:
             h.remove()
         self._knot_handles = []
         self._knot_dots = []
+        if not self._show_knot_mode():
+            return
         ks = self._knots()
         if ks is None:
             return
@@ -708,7 +822,9 @@ class DesignerTab:
         key = (
             st.contour.points.tobytes(),
             st.contour.closed,
-            dataclasses.replace(st.params, split=False, end="auto"),
+            dataclasses.replace(
+                st.params, split=False, end="auto", split_method="spline", lowpass_cutoff_mm=0.0
+            ),
         )
         need_base = st.params.split and (
             self._baseline_cache is None or self._baseline_cache[0] != key
@@ -750,11 +866,16 @@ class DesignerTab:
                 and self.state.knots_s is None
                 and out.state_gen == self._state_gen
                 and res.design.options.split
+                and res.design.options.split_method == "spline"
             ):
                 self.state = self.state.with_knots(res.knots_s)
                 adopt = True
             else:
                 adopt = False
+        placed = res.design.options.split_method != "spline" and out.state_gen == self._state_gen
+        if placed:  # show the knots the optimized / lowpass split used (read-only)
+            self._result_knots = res.knots_s
+            self.pacer.submit("result_knots", self._rebuild_knot_handles)
         if res.status not in RESULT_STATUSES or res.sim is None:
             if adopt:
                 self._rebuild_knot_handles()
@@ -780,7 +901,66 @@ class DesignerTab:
         if adopt:
             self._rebuild_knot_handles()
         if res.status == "field":
-            self.notify("Micro field exceeded", res.message, error=True)
+            self.notify("Micro field exceeded", field_message(res), error=True)
+
+    # --- analyses (their own worker) -----------------------------------------------------------
+    def _run_analysis(self, kind: str) -> None:
+        with self._lock:
+            st = self.state
+        if kind == "speed":
+            self._found_speed = None
+            self.a_apply.disabled = True
+            what = "Finding the highest speed that works (0.2–3 s)…"
+        else:
+            what = (
+                f"Monte Carlo, {MC_RUNS} runs in one process (workers=1 keeps the server "
+                "responsive; about 10 s)…"
+            )
+        self.analysis.submit(AnalysisRequest(kind, st, self.robot))
+        self.a_result.content = what
+
+    def _apply_analysis(self, job: JobResult[AnalysisOutcome]) -> None:
+        if self._closed:
+            return
+        if not job.ok or job.value is None:
+            self.a_result.content = f"Analysis failed: {job.error}"
+            self.notify("Analysis failed", job.error or "unknown error", error=True)
+            return
+        out = job.value
+        if out.kind == "speed":
+            r = out.value
+            self._found_speed = r
+            self.a_result.content = speed_markdown(r, job.elapsed_ms)
+            usable = r.status != "infeasible" and r.speed_m_s != out.speed_cap_m_s
+            self.a_apply.disabled = not usable
+            body = r.message or f"the process speed {_speed_text(r.speed_m_s)} works"
+            self.notify(
+                f"Max speed: {_speed_text(r.speed_m_s)} ({r.status})",
+                body + (" — press Apply found speed to use it." if usable else ""),
+                error=r.status == "infeasible",
+            )
+        else:
+            mc = out.value
+            self.a_result.content = mc_markdown(mc)
+            if mc.status != "ok" or mc.n_runs == 0:
+                self.notify("Monte Carlo", f"{mc.status}: {mc.message}", error=True)
+            else:
+                p = mc.summary()
+                self.notify(
+                    "Monte Carlo done",
+                    f"{mc.n_runs} runs: p50 {p['p50_mm']:.3f} mm, p99 {p['p99_mm']:.3f} mm",
+                )
+
+    def _on_apply_speed(self, _e: Any) -> None:
+        r = self._found_speed
+        if r is None or r.status == "infeasible":
+            raise ValueError("no speed found yet: press Find max speed first")
+        with self._sync():
+            self.p_nocap.value = r.speed_m_s is None
+            if r.speed_m_s is not None:
+                self.p_speed.value = round(float(r.speed_m_s), 4)
+        self.a_apply.disabled = True
+        self._on_params(None)
 
     def _show_failure(self, gen: int, status: str, message: str) -> None:
         self.progress.visible = False
@@ -804,6 +984,8 @@ class DesignerTab:
             f'data-busy="{int(busy)}" data-max-err-mm="{err}" '
             f'data-length-m="{"" if summary is None else summary.get("path_length_m")}" '
             f'data-n-knots="{"" if summary is None else summary.get("n_knots")}" '
+            f'data-field-used="{"" if summary is None else summary.get("field_used")}" '
+            f'data-split-method="{"" if summary is None else summary.get("split_method")}" '
             f'style="font-size:0.85em;padding:2px 8px">{html.escape(text)}'
             f"{'<br><small>' + html.escape(note) + '</small>' if note else ''}</div>"
         )
@@ -829,6 +1011,7 @@ class DesignerTab:
     def close(self) -> None:
         self._closed = True
         self.worker.close(timeout=0.5)
+        self.analysis.close(timeout=0.5)
         self.pacer.close(timeout=0.5)
         self.dualarm.close()
 
@@ -863,9 +1046,89 @@ def summary_markdown(s: dict, baseline: Any | None) -> str:
         ("τ limit (N·m)", s.get("tau_limit_Nm")),
         ("α", s.get("alpha")),
         ("knots", s.get("n_knots")),
+        ("split method", s.get("split_method")),
+        (
+            "field used",
+            None if s.get("field_used") is None else f"{s['field_used'] * 100:.1f} %",
+        ),
+        ("galvo angle loop", "on" if s.get("galvo_feedback") else "off"),
         ("planner", s.get("planner")),
         ("split", s.get("split")),
         ("compute (ms)", (s.get("timings_ms") or {}).get("total")),
     ]
     body = "\n".join(f"| {k} | {f(v)} |" for k, v in rows)
     return "| | |\n|---|---|\n" + body
+
+
+def field_message(res: Any) -> str:
+    """The field status message, naming every interval where the micro leaves its field."""
+    fc = res.field_check
+    iv = [] if fc is None else fc.intervals()
+    if len(iv) <= 1:
+        return res.message
+    spans = ", ".join(f"{a * 1e3:.1f}–{b * 1e3:.1f}" for a, b in iv[:8])
+    more = f" and {len(iv) - 8} more" if len(iv) > 8 else ""
+    return f"{res.message} (exceeded at s = {spans} mm{more}; red on the contour)"
+
+
+def _compute_analysis(req: AnalysisRequest, progress) -> AnalysisOutcome:
+    """Run one analysis on the design as it was when the button was pressed (worker thread)."""
+    d = req.state.to_design(req.robot)
+    cap = d.options.speed_cap
+    if req.kind == "speed":
+        from mmlib.autosplit import max_feasible_speed
+        from mmlib.pipeline import default_knots
+
+        knots = d.knots_s
+        if knots is None and d.options.split_method != "optimized":
+            # spline: the knots the run places; lowpass ignores them (no knot search wanted)
+            knots = default_knots(d.contour, d.robot)
+        return AnalysisOutcome(
+            "speed", max_feasible_speed(d.contour, d.robot, d.options, knots), cap
+        )
+    from mmlib.montecarlo import Mismatch, monte_carlo_design
+
+    return AnalysisOutcome(
+        "mc",
+        monte_carlo_design(d, n_runs=MC_RUNS, seed=0, mismatch=Mismatch(0.2, 0.1), workers=1),
+        cap,
+    )
+
+
+def _speed_text(v: float | None) -> str:
+    return "no cap" if v is None else f"{v:.3f} m/s"
+
+
+def speed_markdown(r: Any, elapsed_ms: float) -> str:
+    rows = [
+        ("max speed", _speed_text(r.speed_m_s)),
+        ("requested", _speed_text(r.requested_m_s)),
+        ("status", r.status),
+        ("pipeline runs", r.tried),
+        ("time (s)", f"{elapsed_ms / 1e3:.2f}"),
+    ]
+    body = "\n".join(f"| {k} | {v} |" for k, v in rows)
+    note = r.message or (
+        "The requested speed works; raise the process speed (or tick No speed cap) to search higher."
+    )
+    return "**Find max speed**\n\n| | |\n|---|---|\n" + body + "\n\n" + note
+
+
+def mc_markdown(mc: Any) -> str:
+    if mc.status != "ok" or mc.n_runs == 0:
+        return f"**Monte Carlo**: {mc.status}: {mc.message}"
+    p = mc.summary()
+    rows = [
+        ("p50", f"{p['p50_mm']:.4f}"),
+        ("p90", f"{p['p90_mm']:.4f}"),
+        ("p99", f"{p['p99_mm']:.4f}"),
+        ("max", f"{p['max_mm']:.4f}"),
+        ("nominal", f"{p['nominal_mm']:.4f}"),
+    ]
+    body = "\n".join(f"| {k} | {v} |" for k, v in rows)
+    return (
+        f"**Monte Carlo**, {mc.n_runs} runs (±20 % macro, ±10 % micro mismatch, seed 0, "
+        f"{mc.wall_s:.1f} s)\n\n| max error | mm |\n|---|---|\n{body}\n\n"
+        f"within 0.02 mm: {p['within_0.02mm'] * 100:.0f} %, within 0.1 mm: "
+        f"{p['within_0.1mm'] * 100:.0f} %"
+    )

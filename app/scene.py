@@ -23,6 +23,8 @@ CORNER_LABELS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 SPHERE = {"subdivisions": 1, "cast_shadow": False, "receive_shadow": False}
 PM_SAMPLES = 600  # points along P_M
 SPOT_SEGMENTS = 1000  # segments of the error-coloured spot path
+FIELD_MARK_STEP_M = 5e-4  # sampling of the red "field exceeded" marks along the contour
+FIELD_MARK_COLOR = (230, 20, 20)
 
 
 def _box(
@@ -76,6 +78,7 @@ class SceneView:
         self._pm: Any = None
         self._corners: list[Any] = []
         self._spot_path: Any = None
+        self.field_marks: Any = None  # red segments where the micro leaves its field (or None)
         self._theta_t: np.ndarray | None = None
         self._theta: np.ndarray | None = None
         self._spot: np.ndarray | None = None
@@ -165,6 +168,7 @@ class SceneView:
                 )
             else:
                 self._pm.points = seg
+        self.show_field_violation(res.design.contour, res.field_check)
         sim = res.sim
         if sim is None:
             return
@@ -187,6 +191,28 @@ class SceneView:
         self._theta = sim.theta
         self._spot = sim.spot
         self.pose_at(0.0)
+
+    def show_field_violation(self, contour: Contour, fc: Any) -> None:
+        """Thick red segments over the parts of the contour where the micro leaves its field
+        (``fc``: the result's FieldCheck, or None); removed when the field is fine."""
+        intervals = [] if fc is None else fc.intervals()
+        if self.field_marks is not None:
+            self.field_marks.remove()
+            self.field_marks = None
+        if not intervals:
+            return
+        segs = []
+        for a, b in intervals:
+            if b - a < 2 * FIELD_MARK_STEP_M:  # a single sample: give it a visible length
+                a, b = max(0.0, a - FIELD_MARK_STEP_M), min(contour.length, b + FIELD_MARK_STEP_M)
+            s = np.linspace(a, b, max(2, int(np.ceil((b - a) / FIELD_MARK_STEP_M)) + 1))
+            segs.append(_polyline_segments(contour.at(s), z=0.003))
+        self.field_marks = self.scene.add_line_segments(
+            "/design/field_exceeded",
+            np.concatenate(segs),
+            colors=FIELD_MARK_COLOR,
+            line_width=7.0,
+        )
 
     def pose_at(self, t: float) -> None:
         """Put the arm and the spot where the simulation has them at time t (s)."""

@@ -1,0 +1,110 @@
+"""Issue 5 options in a real browser: the split method (lowpass places its own knots, the knot
+editing turns read-only), the galvo angle loop, the field display (red marks where the micro leaves
+its field, a notification naming it) and the "Find max speed" analysis."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from .harness import status, wait_result
+
+pytestmark = pytest.mark.browser
+
+
+def wait_until(cond, timeout_s: float = 30.0, what: str = "condition") -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def tab_of(server):
+    assert len(server.tabs) == 1
+    return next(iter(server.tabs.values()))
+
+
+def idle(tab) -> None:
+    wait_until(lambda: not tab.worker.busy, 60, "an idle worker")
+
+
+def choose(page, label: str, option: str) -> None:
+    """Pick a dropdown option (retried: a re-render can close the list before the click)."""
+    box = page.get_by_label(label, exact=True)
+    opt = page.get_by_role("option", name=option, exact=True)
+    for _ in range(4):
+        box.scroll_into_view_if_needed()
+        box.click()
+        try:
+            opt.click(timeout=3_000)
+            return
+        except Exception:
+            page.keyboard.press("Escape")
+    raise AssertionError(f"could not choose {option!r} in {label!r}")
+
+
+def test_lowpass_split_and_galvo_loop(server, page):
+    tab = tab_of(server)
+    page.get_by_text("Parameters", exact=True).first.click()
+    start = status(page)
+    assert start["splitMethod"] == "spline" and float(start["fieldUsed"]) < 1.0
+    choose(page, "Split method", "lowpass")
+    low = wait_result(page, int(start["gen"]))
+    assert low["splitMethod"] == "lowpass" and low["status"] == "ok"
+    assert int(low["nKnots"]) != int(start["nKnots"])  # the filter's own knots
+    assert low["fieldUsed"] != start["fieldUsed"]
+    # the knot handles no longer define P_M: editing is off, the used knots are shown read-only
+    wait_until(lambda: tab._knots_cloud is not None, what="the lowpass knots shown")
+    assert tab.knot_add.disabled and tab.knot_s.disabled and not tab._knot_handles
+    assert tab.knot_note.visible and "lowpass" in tab.knot_note.content
+    page.get_by_text("Galvo angle loop", exact=True).click()
+    galvo = wait_result(page, int(low["gen"]))
+    idle(tab)
+    assert tab._shown.res.design.options.galvo_feedback
+    assert "| galvo angle loop | on |" in tab.summary.content
+    page.get_by_text("Galvo angle loop", exact=True).click()  # back to the defaults
+    g = wait_result(page, int(galvo["gen"]))
+    choose(page, "Split method", "spline")
+    back = wait_result(page, int(g["gen"]))
+    idle(tab)
+    assert back["nKnots"] == start["nKnots"] and back["maxErrMm"] == start["maxErrMm"]
+    wait_until(lambda: len(tab._knot_handles) == int(start["nKnots"]) - 2, what="knot gizmos")
+    assert not tab.knot_add.disabled and tab._knots_cloud is None
+
+
+def test_field_violation_is_marked_red_and_named(server, page):
+    tab = tab_of(server)
+    start = status(page)
+    assert tab.scene.field_marks is None
+    # without knot 7 (at s ≈ 337 mm) P_M cuts the corner: the micro leaves its field
+    choose(page, "Knot", "7")
+    wait_until(lambda: tab.knot_sel.value == "7", what="knot 7 selected")
+    page.get_by_role("button", name="Remove knot").click()
+    bad = wait_result(page, int(start["gen"]))
+    assert bad["status"] == "field" and float(bad["fieldUsed"]) > 1.0
+    page.get_by_text("Micro field exceeded", exact=True).first.wait_for(state="visible")
+    wait_until(lambda: tab.scene.field_marks is not None, what="red field marks")
+    marks = tab.scene.field_marks
+    assert marks.name == "/design/field_exceeded" and len(marks.points) > 10
+    assert tuple(np.asarray(marks.colors).reshape(-1, 3)[0]) == (230, 20, 20)
+    page.get_by_role("button", name="Auto-place knots").click()
+    ok = wait_result(page, int(bad["gen"]))
+    assert ok["status"] == "ok"
+    wait_until(lambda: tab.scene.field_marks is None, what="the red marks removed")
+
+
+def test_find_max_speed(server, page):
+    tab = tab_of(server)
+    idle(tab)
+    page.get_by_text("Analyses", exact=True).first.click()
+    gen = tab.worker.generation
+    page.get_by_role("button", name="Find max speed").click()
+    page.get_by_text("Max speed:", exact=False).first.wait_for(state="visible", timeout=30_000)
+    wait_until(lambda: tab._found_speed is not None, what="the speed result")
+    r = tab._found_speed
+    assert r.status in ("ok", "reduced") and r.speed_m_s is not None
+    assert "Find max speed" in tab.a_result.content and "max speed" in tab.a_result.content
+    assert tab.worker.generation == gen  # the analysis ran on its own worker
