@@ -240,7 +240,19 @@ def _cell(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, float):
         return repr(round(v, 6)) if math.isfinite(v) else ""
-    return str(v)
+    s = str(v)
+    # a text cell a spreadsheet would run as a formula (a file named "=cmd().dxf") is quoted
+    if s[:1] in ("=", "+", "-", "@", "\t", "\r") and not _is_number(s):
+        return "'" + s
+    return s
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
 
 
 def index_row(r: PartResult, files: tuple[str, str] | None) -> dict[str, str]:

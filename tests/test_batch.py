@@ -145,3 +145,12 @@ def test_run_stats_overhead():
     s = RunStats("local", 2, 4, 1.0, wall_s=2.2, task_s=(1.0, 1.0, 1.0, 1.0))
     assert s.work_s == 4.0
     assert s.overhead_per_task_s == pytest.approx(0.1)
+
+
+def test_index_text_cells_cannot_run_as_formulas():
+    from mmlib.batch import _cell
+
+    assert _cell("=cmd()|x") == "'=cmd()|x"
+    assert _cell("@SUM(A1)") == "'@SUM(A1)"
+    assert _cell("-1.5") == "-1.5" and _cell(-1.5) == "-1.5"
+    assert _cell("ok") == "ok"
