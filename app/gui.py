@@ -935,7 +935,8 @@ class DesignerTab:
             self.a_apply.disabled = not usable
             body = r.message or f"the process speed {_speed_text(r.speed_m_s)} works"
             self.notify(
-                f"Max speed: {_speed_text(r.speed_m_s)} ({r.status})",
+                f"Max speed: {'none works' if r.status == 'infeasible' else _speed_text(r.speed_m_s)}"
+                f" ({r.status})",
                 body + (" — press Apply found speed to use it." if usable else ""),
                 error=r.status == "infeasible",
             )
@@ -1101,7 +1102,7 @@ def _speed_text(v: float | None) -> str:
 
 def speed_markdown(r: Any, elapsed_ms: float) -> str:
     rows = [
-        ("max speed", _speed_text(r.speed_m_s)),
+        ("max speed", "none works" if r.status == "infeasible" else _speed_text(r.speed_m_s)),
         ("requested", _speed_text(r.requested_m_s)),
         ("status", r.status),
         ("pipeline runs", r.tried),

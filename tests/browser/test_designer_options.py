@@ -108,3 +108,19 @@ def test_find_max_speed(server, page):
     assert r.status in ("ok", "reduced") and r.speed_m_s is not None
     assert "Find max speed" in tab.a_result.content and "max speed" in tab.a_result.content
     assert tab.worker.generation == gen  # the analysis ran on its own worker
+
+
+def test_monte_carlo_runs_in_the_background(server, page):
+    tab = tab_of(server)
+    idle(tab)
+    before = status(page)
+    page.get_by_role("button", name="Monte Carlo (100 runs)").click()
+    wait_until(lambda: tab.analysis.busy, 10, what="the Monte Carlo job started")
+    # the design's own results keep coming while the analysis runs
+    page.get_by_role("button", name="Auto-place knots").click()
+    again = wait_result(page, int(before["gen"]))
+    assert again["status"] == "ok"
+    assert tab.analysis.busy  # (100 simulations take about 10 s)
+    page.get_by_text("Monte Carlo done", exact=True).first.wait_for(state="visible", timeout=60_000)
+    md = tab.a_result.content
+    assert "100 runs" in md and "| p50 |" in md and "| p99 |" in md
