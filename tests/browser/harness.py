@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import shutil
+import time
 from collections.abc import Iterator
 
 from playwright.sync_api import Browser, Page, sync_playwright
@@ -78,3 +79,22 @@ def set_number(page: Page, label: str, value: float) -> None:
     inp = page.get_by_label(label, exact=True)
     inp.fill(str(value))
     inp.press("Enter")
+
+
+def wait_until(cond, timeout_s: float = 30.0, what: str = "condition") -> None:
+    """Poll a server-side condition (the tests run the designer in-process)."""
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def only_tab(server):
+    """The one tab the server holds."""
+    assert len(server.tabs) == 1
+    return next(iter(server.tabs.values()))
+
+
+def idle(tab) -> None:
+    wait_until(lambda: not tab.worker.busy, 60, "an idle worker")

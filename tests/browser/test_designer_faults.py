@@ -17,7 +17,7 @@ import pytest
 
 import app.gui as gui_mod
 
-from .harness import open_tab, set_number, status, wait_result
+from .harness import only_tab, open_tab, set_number, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -47,14 +47,6 @@ def designer_with_cap():
     return cm()
 
 
-def wait_until(cond, timeout_s: float = 30.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)
-
-
 def open_own(browser, server, width=900, height=600):
     """A new tab and its server-side DesignerTab."""
     before = set(server.tabs)
@@ -66,11 +58,6 @@ def open_own(browser, server, width=900, height=600):
 
 def idle_tab(tab) -> None:
     wait_until(lambda: not tab.worker.busy and tab._shown is not None, 60, "an idle worker")
-
-
-def only_tab(server):
-    assert len(server.tabs) == 1
-    return next(iter(server.tabs.values()))
 
 
 def upload(page, name: str, data: bytes, mime: str = "text/csv") -> None:

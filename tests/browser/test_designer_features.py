@@ -5,13 +5,12 @@ the error plot over two different durations."""
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
 from viser import TransformControlsEvent
 
-from .harness import set_number, status, wait_result
+from .harness import idle, only_tab, set_number, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -29,23 +28,6 @@ JS_ERROR_CHART = """() => {
 }"""
 
 
-def wait_until(cond, timeout_s: float = 30.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)
-
-
-def tab_of(server):
-    assert len(server.tabs) == 1
-    return next(iter(server.tabs.values()))
-
-
-def idle(tab) -> None:
-    wait_until(lambda: not tab.worker.busy, 60, "an idle worker")
-
-
 def open_folder(page, title: str) -> None:
     page.get_by_text(title, exact=True).first.click()
 
@@ -57,7 +39,7 @@ def click_button(page, name: str) -> dict:
 
 
 def test_add_remove_and_auto_knots(server, page):
-    tab = tab_of(server)
+    tab = only_tab(server)
     start = status(page)
     n0 = int(start["nKnots"])
     added = click_button(page, "Add knot")
@@ -83,7 +65,7 @@ def test_add_remove_and_auto_knots(server, page):
 def test_dragging_a_knot_moves_it_along_the_contour(server, page):
     """Drives the gizmo's own callback (the path a browser drag takes) with a pose off the
     contour, then checks the projection, the snap-back, the input box and the new result."""
-    tab = tab_of(server)
+    tab = only_tab(server)
     idle(tab)
     c = tab.state.contour
     i = 1
@@ -114,7 +96,7 @@ def test_dragging_a_knot_moves_it_along_the_contour(server, page):
 
 
 def test_parameters_speed_planner_and_split(server, page):
-    tab = tab_of(server)
+    tab = only_tab(server)
     open_folder(page, "Parameters")
     base = status(page)
     set_number(page, "Process speed (m/s)", 0.3)
@@ -156,7 +138,7 @@ def test_parameters_speed_planner_and_split(server, page):
 
 
 def test_svg_upload_and_placement_editing(server, page):
-    tab = tab_of(server)
+    tab = only_tab(server)
     before = status(page)
     page.locator("input[type=file]").first.set_input_files(
         files=[{"name": "star.svg", "mimeType": "image/svg+xml", "buffer": STAR_SVG}]
@@ -180,7 +162,7 @@ def test_svg_upload_and_placement_editing(server, page):
 
 
 def test_draw_mode_click_points_and_close(server, page):
-    tab = tab_of(server)
+    tab = only_tab(server)
     open_folder(page, "Draw")
     page.get_by_text("Draw mode (click the plane)", exact=True).click()
     wait_until(lambda: tab.draw_mode.value, what="draw mode on")

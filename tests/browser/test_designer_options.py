@@ -4,31 +4,12 @@ its field, a notification naming it) and the "Find max speed" analysis."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
-from .harness import status, wait_result
+from .harness import idle, only_tab, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
-
-
-def wait_until(cond, timeout_s: float = 30.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)
-
-
-def tab_of(server):
-    assert len(server.tabs) == 1
-    return next(iter(server.tabs.values()))
-
-
-def idle(tab) -> None:
-    wait_until(lambda: not tab.worker.busy, 60, "an idle worker")
 
 
 def choose(page, label: str, option: str) -> None:
@@ -47,7 +28,7 @@ def choose(page, label: str, option: str) -> None:
 
 
 def test_lowpass_split_and_galvo_loop(server, page):
-    tab = tab_of(server)
+    tab = only_tab(server)
     page.get_by_text("Parameters", exact=True).first.click()
     start = status(page)
     assert start["splitMethod"] == "spline" and float(start["fieldUsed"]) < 1.0
@@ -76,7 +57,7 @@ def test_lowpass_split_and_galvo_loop(server, page):
 
 
 def test_field_violation_is_marked_red_and_named(server, page):
-    tab = tab_of(server)
+    tab = only_tab(server)
     start = status(page)
     assert tab.scene.field_marks is None
     # without knot 7 (at s ≈ 337 mm) P_M cuts the corner: the micro leaves its field
@@ -97,7 +78,7 @@ def test_field_violation_is_marked_red_and_named(server, page):
 
 
 def test_find_max_speed(server, page):
-    tab = tab_of(server)
+    tab = only_tab(server)
     idle(tab)
     page.get_by_text("Analyses", exact=True).first.click()
     gen = tab.worker.generation
@@ -111,7 +92,7 @@ def test_find_max_speed(server, page):
 
 
 def test_monte_carlo_runs_in_the_background(server, page):
-    tab = tab_of(server)
+    tab = only_tab(server)
     idle(tab)
     before = status(page)
     page.get_by_role("button", name="Monte Carlo (100 runs)").click()
