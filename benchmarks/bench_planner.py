@@ -15,10 +15,11 @@ from __future__ import annotations
 import argparse
 import logging
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
-import toppra
 import toppra.algorithm as talgo
 import toppra.constraint as tcons
 
@@ -29,28 +30,10 @@ from mmlib.planner import path_dynamics, plan_paper
 from mmlib.planner_optimal import plan_optimal
 from mmlib.split import split_contour
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from tests.toppra_path import ExactPath
+
 logging.getLogger("toppra").setLevel(logging.ERROR)
-
-
-class ExactPath(toppra.interpolator.AbstractGeometricPath):
-    """θ(S), θ'(S), θ''(S) of the macro path, evaluated exactly from the spline (eqs 9–10)."""
-
-    def __init__(self, spline, mp):
-        self.spline, self.mp = spline, mp
-
-    @property
-    def dof(self) -> int:
-        return 2
-
-    @property
-    def path_interval(self):
-        return np.array([0.0, self.spline.length])
-
-    def __call__(self, ss, order=0):
-        ss = np.asarray(ss, dtype=float)
-        q, _, _ = path_dynamics(self.spline, self.mp, S=np.atleast_1d(ss))
-        out = (q.theta, q.f_sp, q.f_sh)[order]
-        return out if ss.ndim else out[0]
 
 
 def median_time(fn, repeat: int) -> tuple[float, object]:

@@ -20,6 +20,8 @@ toppra = pytest.importorskip("toppra")
 import toppra.algorithm as talgo  # noqa: E402
 import toppra.constraint as tcons  # noqa: E402
 
+from .toppra_path import ExactPath  # noqa: E402
+
 logging.getLogger("toppra").setLevel(logging.ERROR)
 
 REL = 1e-9  # torque tolerance, relative to α τM
@@ -88,27 +90,6 @@ def synthetic(
 # --- toppra on the same problem -------------------------------------------------------------------
 
 
-class _ExactPath(toppra.interpolator.AbstractGeometricPath):
-    """θ(S), θ'(S), θ''(S) of our macro path, evaluated exactly (IK of the spline, eqs 9–10)."""
-
-    def __init__(self, spline, mp):
-        self.spline, self.mp = spline, mp
-
-    @property
-    def dof(self) -> int:
-        return 2
-
-    @property
-    def path_interval(self):
-        return np.array([0.0, self.spline.length])
-
-    def __call__(self, ss, order=0):
-        ss = np.asarray(ss, dtype=float)
-        q, _, _ = path_dynamics(self.spline, self.mp, S=np.atleast_1d(ss))
-        out = (q.theta, q.f_sp, q.f_sh)[order]
-        return out if ss.ndim else out[0]
-
-
 class _GivenCoefficients(tcons.LinearConstraint):
     """toppra constraint holding a PathDynamics' a, b, c, ±τ (and the speed cap as x bounds)."""
 
@@ -154,7 +135,7 @@ def toppra_on_path(pd, spline, mp, v0=0.0, vn=0.0):
     inv = lambda q, qd, qdd: inverse_dynamics(q, qd, qdd, mp)  # noqa: E731
     lim = np.column_stack([-pd.tau_max, pd.tau_max])
     con = tcons.JointTorqueConstraint(inv, lim, np.zeros(2))
-    inst = talgo.TOPPRA([con], _ExactPath(spline, mp), gridpoints=np.array(pd.S),
+    inst = talgo.TOPPRA([con], ExactPath(spline, mp), gridpoints=np.array(pd.S),
                         solver_wrapper="seidel")  # fmt: skip
     _, sd, _, K = inst.compute_parameterization(v0, vn, return_data=True)
     return sd, K
