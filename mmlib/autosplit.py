@@ -15,19 +15,28 @@
   Each candidate is judged by the plan's duration (eq 14 path dynamics plus the chosen planner); no
   simulation is run. auto_knots' own placement is always a candidate, so the result is never slower
   than it when it keeps the field.
-* :func:`max_feasible_speed` — where no knot set *works* at the requested speed, the highest speed
-  cap that does (bisection; the knots are re-optimised at each speed unless given). A speed *works*
-  (:func:`check_speed`) when the pipeline at that cap gives status ok (plan feasible and the field
-  check passed with the margin), the plan holds the requested speed (v_const ≥ cap: the paper's
-  planner quietly lowers its constant level to eq 17's bound otherwise), the galvo commands are at
-  their ±10 V limit in at most ``max_u_saturated`` of the micro periods, and the simulated max spot
-  error is at most ``max_err_m``.
+* :func:`max_feasible_speed` — the highest speed cap that *works*, whichever side of the requested
+  speed it lies on: from a requested speed that works the search brackets upward by doubling (to
+  ``max_speed``, 10 m/s by default, far above what the torque limits allow), from one that does not
+  it searches downward (to ``min_speed``), then bisects to ``tol``; the knots are re-optimised at
+  each speed unless given. A speed *works* (:func:`check_speed`) when the pipeline at that cap gives
+  status ok (plan feasible and the field check passed with the margin), the plan holds the
+  requested speed (v_const ≥ cap: the paper's planner quietly lowers its constant level to eq 17's
+  bound otherwise), the galvo commands are at their ±10 V limit in at most ``max_u_saturated`` of
+  the micro periods, and the simulated max spot error is at most ``max_err_m``. The search assumes
+  that a speed works when a higher one does (true of every criterion but, in rare cases, the error).
+
+Cancellation is cooperative: :func:`max_feasible_speed` and :func:`check_speed` take ``cancel``, a
+callable polled between pipeline runs, between the knot search's candidates and at the pipeline's
+stages; when it returns True they stop and return a result with status ``cancelled`` (never an
+exception).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,6 +55,25 @@ W_RANGE = (0.25, 3.0)  # range of the corner-window scale w in stage 1
 GAMMA_MAX = 2.0  # largest outward push of a corner's window in stage 2
 BISECT_STEPS = 5
 DEFAULT_BUDGET = 64  # candidate knot sets evaluated at most
+MAX_SPEED_M_S = 10.0  # ceiling of the upward speed search (the optimal planner reaches 3.8 m/s)
+
+Cancel = Callable[[], bool]  # polled between steps; True stops the search
+
+
+class _Cancelled(Exception):  # noqa: N818  (a signal; caught in this module, never raised to callers)
+    """The caller's ``cancel`` returned True."""
+
+
+def _ticker(cancel: Cancel | None) -> Callable[[], None]:
+    """A function that raises :class:`_Cancelled` once ``cancel()`` is true."""
+    if cancel is None:
+        return lambda: None
+
+    def tick() -> None:
+        if cancel():
+            raise _Cancelled
+
+    return tick
 
 
 # --- field report -------------------------------------------------------------------------------
@@ -143,9 +171,9 @@ def plan_for(spline: Spline, robot: RobotParams, options: PlanOptions) -> PlanRe
 class _Search:
     """State of one optimize_knots call: the evaluated candidates and the budget left."""
 
-    def __init__(self, contour, robot, options, margin_m, budget):
+    def __init__(self, contour, robot, options, margin_m, budget, tick=lambda: None):
         self.contour, self.robot, self.options = contour, robot, options
-        self.margin, self.budget = margin_m, budget
+        self.margin, self.budget, self.tick = margin_m, budget, tick
         self.history: list[Candidate] = []
         self._seen: dict[bytes, Candidate] = {}
 
@@ -160,6 +188,7 @@ class _Search:
             return self._seen[key]
         if self.left <= 0:
             return None
+        self.tick()
         try:
             sp = split_contour(self.contour, knots, self.options.end)
         except SplitError:
@@ -174,6 +203,7 @@ class _Search:
         """The candidate with its plan duration filled in (and recorded in the history)."""
         if math.isfinite(c.duration_s):
             return c
+        self.tick()
         sp = split_contour(self.contour, c.knots_s, self.options.end)
         p = plan_for(sp, self.robot, self.options)
         dur = p.duration if p is not None and p.ok else math.inf
@@ -270,8 +300,13 @@ def optimize_knots(
     corner_deg: float = 20.0,
 ) -> AutoSplitResult:
     """The fastest-plan knots that keep P − P_M inside the field less ``margin_m`` (see module)."""
+    return _optimize(contour, robot, options, margin_m, budget, corner_deg, lambda: None)
+
+
+def _optimize(contour, robot, options, margin_m, budget, corner_deg, tick) -> AutoSplitResult:
+    """:func:`optimize_knots`; ``tick`` raises :class:`_Cancelled` to stop between candidates."""
     opt = options or PlanOptions()
-    search = _Search(contour, robot, opt, margin_m, max(1, int(budget)))
+    search = _Search(contour, robot, opt, margin_m, max(1, int(budget)), tick)
     base = _auto(search, 1.0, 0.08)
     if base is None:
         return AutoSplitResult(None, math.inf, math.inf, "invalid", "no split", 0, ())
@@ -360,18 +395,33 @@ def check_speed(
     *,
     criteria: SpeedCriteria | None = None,
     budget: int = DEFAULT_BUDGET,
+    cancel: Cancel | None = None,
 ) -> SpeedCheck:
-    """Does the pipeline work at ``speed_cap``? Knots are optimised at that speed unless given."""
+    """Does the pipeline work at ``speed_cap``? Knots are optimised at that speed unless given.
+
+    ``cancel``: polled during the knot search and the pipeline run; when it returns True the check
+    stops and says so (``works`` False, ``reason`` "cancelled").
+    """
+    try:
+        return _check(
+            contour, robot, options, speed_cap, knots_s, criteria, budget, _ticker(cancel)
+        )
+    except _Cancelled:
+        return SpeedCheck(speed_cap, False, "cancelled", None)
+
+
+def _check(contour, robot, options, speed_cap, knots_s, criteria, budget, tick) -> SpeedCheck:
     cr = criteria or SpeedCriteria()
     opt = dataclasses.replace(
         options, speed_cap=speed_cap, split=True, with_baseline=False, field_margin_m=cr.margin_m
     )
     if knots_s is None:
-        a = optimize_knots(contour, robot, opt, margin_m=cr.margin_m, budget=budget)
+        a = _optimize(contour, robot, opt, cr.margin_m, budget, 20.0, tick)
         if a.knots_s is None:
             return SpeedCheck(speed_cap, False, a.message or a.status, None)
         knots_s = a.knots_s
-    r = run(Design(contour, knots_s, robot, opt))
+    tick()
+    r = run(Design(contour, knots_s, robot, opt), progress=lambda _f: tick())
     plan, sim = r.plan, r.sim
     vals = {
         "v_const": plan.v_const if plan is not None and plan.ok else math.nan,
@@ -395,17 +445,37 @@ def _failure(status, message, cap, vals, cr: SpeedCriteria) -> str:
     return ""
 
 
+SPEED_STATUSES = ("ok", "raised", "reduced", "infeasible", "cancelled")
+
+
 @dataclass(frozen=True)
 class SpeedResult:
+    """What :func:`max_feasible_speed` found. ``status``:
+
+    * ``ok`` — the requested speed works and is the highest that does (within ``tol``), or the
+      lifted cap was requested and works (``speed_m_s`` None: no cap is needed);
+    * ``raised`` — the requested speed works and a higher one does too: ``speed_m_s`` is the highest
+      (``upper_m_s`` NaN when even ``max_speed`` works: the search stops there);
+    * ``reduced`` — the requested speed does not work; ``speed_m_s`` is the highest that does;
+    * ``infeasible`` — not even ``min_speed`` works;
+    * ``cancelled`` — ``cancel`` stopped the search; ``speed_m_s`` is the highest speed verified to
+      work so far (None when none was), ``check`` its check (None when none).
+    """
+
     speed_m_s: float | None  # the highest speed cap that works (None: the lifted cap works)
     requested_m_s: float | None
-    status: str  # ok (the requested speed works) | reduced | infeasible (not even min_speed)
+    status: str  # one of SPEED_STATUSES
     message: str
     knots_s: np.ndarray | None = field(compare=False)  # the knots at that speed
     check: SpeedCheck | None = field(default=None, compare=False)  # the check at that speed
     tried: int = 0  # pipeline runs (simulations)
     history: tuple[SpeedCheck, ...] = field(default=(), compare=False)
     upper_m_s: float = math.nan  # the lowest speed found not to work (speed_m_s + ≤ tol)
+
+    @property
+    def ok(self) -> bool:
+        """A speed that works was found (ok, raised or reduced)."""
+        return self.status in ("ok", "raised", "reduced")
 
 
 def max_feasible_speed(
@@ -416,44 +486,150 @@ def max_feasible_speed(
     *,
     tol: float = 0.01,
     min_speed: float = 0.05,
+    max_speed: float = MAX_SPEED_M_S,
     criteria: SpeedCriteria | None = None,
     budget: int = 24,
+    progress: Callable[[float], None] | None = None,
+    cancel: Cancel | None = None,
 ) -> SpeedResult:
-    """The requested speed (``options.speed_cap``) if it works, else the highest that does, to
-    within ``tol`` m/s, by bisection from ``min_speed`` (see the module docstring for "works")."""
+    """The highest speed cap that works, to within ``tol`` m/s, whichever side of the requested
+    speed (``options.speed_cap``) it lies on (see the module docstring for "works" and the search;
+    :class:`SpeedResult` for the statuses). ``progress(frac)`` is called after each pipeline run;
+    ``cancel()`` is polled between (and inside) them and stops the search when it returns True."""
     opt = options or PlanOptions()
-    cr = criteria or SpeedCriteria()
-    hist: list[SpeedCheck] = []
+    srch = _SpeedSearch(contour, robot, opt, knots_s, criteria or SpeedCriteria(), budget, tol)
+    srch.tick, srch.report = _ticker(cancel), progress or (lambda _f: None)
+    try:
+        return srch.run(float(min_speed), float(max_speed))
+    except _Cancelled:
+        return srch.cancelled()
 
-    def probe(v: float | None) -> SpeedCheck:
-        hist.append(check_speed(contour, robot, opt, v, knots_s, criteria=cr, budget=budget))
-        return hist[-1]
 
-    first = probe(opt.speed_cap)
-    if first.works:
-        return _speed_result(first, opt.speed_cap, "ok", "", hist, math.nan)
-    hi = opt.speed_cap if opt.speed_cap is not None else first.v_const
-    if not (hi is not None and math.isfinite(hi) and hi > min_speed):
-        hi = 10.0 * min_speed
-    lo, best = min_speed, None  # lo is assumed to work until checked (a slow run is long)
-    hi, nxt = _narrow(first, lo, hi, cr)
-    while hi - lo > tol:
-        v = nxt if nxt is not None else 0.5 * (lo + hi)
-        c = probe(v)
-        if c.works:
-            lo, best, nxt = v, c, None
-        else:
-            hi, nxt = _narrow(c, lo, v, cr)
-    if best is None:
-        best = probe(min_speed)
-        if not best.works:
-            msg = f"not even {min_speed:.3f} m/s works: {best.reason}"
-            return _speed_result(best, opt.speed_cap, "infeasible", msg, hist, min_speed)
-    msg = (
-        f"{_cap(opt.speed_cap)} does not work ({first.reason}); the highest that does is "
-        f"{lo:.3f} m/s (± {tol:.3f})"
-    )
-    return _speed_result(best, opt.speed_cap, "reduced", msg, hist, hi)
+class _SpeedSearch:
+    """State of one max_feasible_speed call: the checks so far and the highest that worked."""
+
+    def __init__(self, contour, robot, opt, knots_s, cr, budget, tol):
+        self.contour, self.robot, self.opt, self.knots = contour, robot, opt, knots_s
+        self.cr, self.budget, self.tol = cr, budget, float(tol)
+        self.tick: Callable[[], None] = lambda: None
+        self.report: Callable[[float], None] = lambda _f: None
+        self.hist: list[SpeedCheck] = []
+        self.best: SpeedCheck | None = None  # the highest speed verified to work
+
+    def probe(self, v: float | None, left: int) -> SpeedCheck:
+        """Check speed ``v``; ``left`` estimates the runs still to come (for ``progress``)."""
+        self.tick()
+        c = _check(
+            self.contour, self.robot, self.opt, v, self.knots, self.cr, self.budget, self.tick
+        )
+        self.hist.append(c)
+        if c.works and (self.best is None or _faster(v, self.best.speed_cap)):
+            self.best = c
+        self.report(len(self.hist) / (len(self.hist) + max(0, left)))
+        return c
+
+    def steps(self, lo: float, hi: float) -> int:
+        """Bisection steps from a bracket [lo, hi] down to tol."""
+        return max(0, math.ceil(math.log2(max(hi - lo, self.tol) / self.tol)))
+
+    def run(self, min_speed: float, max_speed: float) -> SpeedResult:
+        cap, tol = self.opt.speed_cap, self.tol
+        first = self.probe(cap, 3)
+        nxt: float | None = None
+        why = ""  # why the lowest speed known not to work (hi) fails
+        if first.works and cap is None:
+            msg = (
+                f"the lifted speed cap works (top speed {first.v_const:.3f} m/s): no cap is needed"
+            )
+            return self.result(first, "ok", msg, math.nan)
+        if first.works:  # bracket upward: double until a speed fails or the ceiling is reached
+            lo, hi, v = cap, math.nan, min(2.0 * cap, max_speed)
+            while v > lo:
+                c = self.probe(v, 1 + self.steps(v, 2 * v))
+                if not c.works:
+                    (hi, nxt), why = _narrow(c, lo, v, self.cr), c.reason
+                    break
+                lo, v = v, min(2.0 * v, max_speed)
+            if math.isnan(hi):
+                if lo <= cap:
+                    msg = f"{_cap(cap)} works; it is at or above the search ceiling"
+                    return self.result(self.best, "ok", msg, math.nan)
+                msg = (
+                    f"{_cap(cap)} works and so does every speed up to the search ceiling of "
+                    f"{lo:.3f} m/s (not searched higher)"
+                )
+                return self.result(self.best, "raised", msg, math.nan)
+        else:  # search downward; min_speed is assumed to work until checked (a slow run is long)
+            hi = cap if cap is not None else first.v_const
+            if not (hi is not None and math.isfinite(hi) and hi > min_speed):
+                hi = 10.0 * min_speed
+            lo = min_speed
+            (hi, nxt), why = _narrow(first, lo, hi, self.cr), first.reason
+        while hi - lo > tol:
+            v = nxt if nxt is not None and lo < nxt < hi else 0.5 * (lo + hi)
+            c = self.probe(v, self.steps(lo, hi) - 1)
+            if c.works:
+                lo, nxt = v, None
+            else:
+                (hi, nxt), why = _narrow(c, lo, v, self.cr), c.reason
+        if self.best is None:
+            low = self.probe(min_speed, 0)
+            if not low.works:
+                msg = f"not even {min_speed:.3f} m/s works: {low.reason}"
+                return self.result(low, "infeasible", msg, min_speed)
+        best = self.best
+        assert best is not None and best.speed_cap is not None
+        above = f"{hi:.3f} m/s does not: {why}"
+        if not first.works:
+            msg = (
+                f"{_cap(cap)} does not work ({first.reason}); the highest that does is "
+                f"{best.speed_cap:.3f} m/s (± {tol:.3f}; {above})"
+            )
+            return self.result(best, "reduced", msg, hi)
+        if best.speed_cap > cap + tol:
+            msg = (
+                f"{_cap(cap)} works and so does more: the highest that does is "
+                f"{best.speed_cap:.3f} m/s (± {tol:.3f}; {above})"
+            )
+            return self.result(best, "raised", msg, hi)
+        msg = f"{_cap(cap)} works and is the highest that does (± {tol:.3f}; {above})"
+        return self.result(best, "ok", msg, hi)
+
+    def result(self, c: SpeedCheck, status: str, msg: str, upper: float) -> SpeedResult:
+        return SpeedResult(
+            c.speed_cap,
+            self.opt.speed_cap,
+            status,
+            msg,
+            c.knots_s,
+            c,
+            len(self.hist),
+            tuple(self.hist),
+            float(upper),
+        )
+
+    def cancelled(self) -> SpeedResult:
+        b = self.best
+        msg = f"cancelled after {len(self.hist)} pipeline runs" + (
+            f" (the highest speed found to work so far: {_cap(b.speed_cap)})" if b else ""
+        )
+        return SpeedResult(
+            None if b is None else b.speed_cap,
+            self.opt.speed_cap,
+            "cancelled",
+            msg,
+            None if b is None else b.knots_s,
+            b,
+            len(self.hist),
+            tuple(self.hist),
+        )
+
+
+def _faster(v: float | None, than: float | None) -> bool:
+    """Is cap ``v`` higher than cap ``than`` (None: lifted, above any number)?"""
+    if than is None:
+        return False
+    return v is None or v > than
 
 
 def _narrow(c: SpeedCheck, lo: float, hi: float, cr: SpeedCriteria) -> tuple[float, float | None]:
@@ -474,14 +650,10 @@ def _cap(v: float | None) -> str:
     return "the lifted speed cap" if v is None else f"{v:.3f} m/s"
 
 
-def _speed_result(c: SpeedCheck, req, status, msg, hist, upper) -> SpeedResult:
-    return SpeedResult(
-        c.speed_cap, req, status, msg, c.knots_s, c, len(hist), tuple(hist), float(upper)
-    )
-
-
 __all__ = [
     "DEFAULT_MARGIN_M",
+    "MAX_SPEED_M_S",
+    "SPEED_STATUSES",
     "AutoSplitResult",
     "Candidate",
     "FieldReport",

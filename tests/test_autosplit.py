@@ -71,9 +71,101 @@ def test_no_field_left_is_a_status(ref_contour, robot):
     assert a.status == "field" and "field" in a.message
 
 
-def test_requested_speed_that_works_is_kept(ref_contour, robot):
-    r = max_feasible_speed(ref_contour, robot, PlanOptions(speed_cap=0.53))
-    assert r.status == "ok" and r.speed_m_s == 0.53 and r.tried == 1
+TOL = 0.01
+
+
+@pytest.fixture(scope="module")
+def auto_k(ref_contour, robot):
+    return auto_knots(ref_contour, robot)
+
+
+@pytest.fixture(scope="module")
+def from_default_cap(ref_contour, robot, auto_k):
+    """The search from the default process speed (0.53 m/s), auto knots kept (as the designer)."""
+    return max_feasible_speed(ref_contour, robot, PlanOptions(speed_cap=0.53), auto_k, tol=TOL)
+
+
+def _works(ref_contour, robot, knots, v, planner="paper"):
+    return check_speed(ref_contour, robot, PlanOptions(planner=planner), v, knots)
+
+
+def test_max_above_the_requested_speed_is_found(from_default_cap, ref_contour, robot, auto_k):
+    r = from_default_cap
+    assert r.status == "raised" and r.ok, r.message
+    assert r.requested_m_s == 0.53 and r.speed_m_s > 0.53 + TOL  # more than the cap: searched up
+    assert r.upper_m_s - r.speed_m_s <= TOL
+    found = _works(ref_contour, robot, auto_k, r.speed_m_s)
+    assert found.works, found.reason
+    assert r.check.works and r.check.speed_cap == r.speed_m_s
+    for more in (r.upper_m_s, r.speed_m_s * (1 + TOL), r.speed_m_s + TOL):
+        c = _works(ref_contour, robot, auto_k, more)
+        assert not c.works, (more, c)
+    assert "0.530 m/s works" in r.message
+
+
+def test_the_found_speed_does_not_depend_on_the_side_of_the_cap(
+    from_default_cap, ref_contour, robot, auto_k
+):
+    # a low cap (searched upward from far below) and a high one (searched downward) agree
+    low = max_feasible_speed(ref_contour, robot, PlanOptions(speed_cap=0.2), auto_k, tol=TOL)
+    high = max_feasible_speed(ref_contour, robot, PlanOptions(speed_cap=2.0), auto_k, tol=TOL)
+    assert low.status == "raised" and high.status == "reduced"
+    assert low.speed_m_s == pytest.approx(from_default_cap.speed_m_s, abs=TOL)
+    assert high.speed_m_s == pytest.approx(from_default_cap.speed_m_s, abs=TOL)
+    assert low.tried <= 8  # doubling 0.2 → 1.6 then the plan's own level: no long bisection
+
+
+def test_requested_speed_that_is_the_max_is_kept(from_default_cap, ref_contour, robot, auto_k):
+    top = from_default_cap.speed_m_s
+    r = max_feasible_speed(ref_contour, robot, PlanOptions(speed_cap=top), auto_k, tol=TOL)
+    assert r.status == "ok", r.message
+    assert top <= r.speed_m_s <= top + TOL and "is the highest" in r.message
+
+
+def test_upward_search_stops_at_the_ceiling(ref_contour, robot, auto_k):
+    r = max_feasible_speed(
+        ref_contour, robot, PlanOptions(speed_cap=0.3), auto_k, tol=TOL, max_speed=0.7
+    )
+    assert r.status == "raised" and r.speed_m_s == 0.7 and math.isnan(r.upper_m_s)
+    assert [c.speed_cap for c in r.history] == [0.3, 0.6, 0.7] and "ceiling" in r.message
+
+
+def test_time_optimal_planner_goes_far_above_the_cap(ref_contour, robot, auto_k):
+    o = PlanOptions(planner="optimal", speed_cap=0.53)
+    r = max_feasible_speed(ref_contour, robot, o, auto_k, tol=TOL)
+    assert r.status == "raised" and r.speed_m_s > 2.0, r.message
+    assert _works(ref_contour, robot, auto_k, r.speed_m_s, "optimal").works
+    assert not _works(ref_contour, robot, auto_k, r.speed_m_s * (1 + TOL), "optimal").works
+
+
+def test_lifted_cap_that_works_needs_no_cap(ref_contour, robot, auto_k):
+    r = max_feasible_speed(ref_contour, robot, PlanOptions(speed_cap=None), auto_k)
+    assert r.status == "ok" and r.speed_m_s is None and r.tried == 1
+    assert "no cap is needed" in r.message
+
+
+def test_cancel_stops_the_speed_search(ref_contour, robot, auto_k):
+    polls = []
+
+    def cancel():  # true from the 5th poll on: inside the search, between or during runs
+        polls.append(1)
+        return len(polls) >= 5
+
+    fracs = []
+    o = PlanOptions(speed_cap=0.2)
+    r = max_feasible_speed(
+        ref_contour, robot, o, auto_k, tol=TOL, cancel=cancel, progress=fracs.append
+    )
+    assert r.status == "cancelled" and not r.ok and "cancelled after" in r.message
+    full = max_feasible_speed(ref_contour, robot, o, auto_k, tol=TOL)
+    assert r.tried < full.tried and len(polls) == 5  # stopped at once: polled no more
+    assert fracs == sorted(fracs) and all(0 < f <= 1 for f in fracs)
+    if r.speed_m_s is not None:  # the highest verified so far, below the true max
+        assert r.check.works and r.speed_m_s <= full.speed_m_s
+    now = max_feasible_speed(ref_contour, robot, o, auto_k, cancel=lambda: True)
+    assert now.status == "cancelled" and now.tried == 0 and now.speed_m_s is None
+    c = check_speed(ref_contour, robot, o, 0.5, None, cancel=lambda: True)  # in the knot search
+    assert not c.works and c.reason == "cancelled"
 
 
 def test_max_feasible_speed_works_and_a_bit_more_does_not(ref_contour, robot):
