@@ -9,14 +9,20 @@ inertia matrix would not be positive definite are redrawn.
 
 All factors are drawn up front from ``numpy.random.default_rng(seed)``, so the result does not
 depend on the number of worker processes; the runs are spread over a ``ProcessPoolExecutor``.
+
+Cancellation is cooperative: ``cancel``, a callable, is polled between runs (in the worker processes
+through a shared event) and the result of a cancelled study has status ``cancelled`` and the runs
+finished by then (never an exception).
 """
 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,7 +89,7 @@ class MonteCarloResult:
     factors: np.ndarray = field(compare=False)  # (n, 7), MACRO_KEYS + MICRO_KEYS
     wall_s: float = 0.0
     workers: int = 1
-    status: str = "ok"  # ok, or the pipeline's status when the nominal design does not plan
+    status: str = "ok"  # ok, cancelled, or the pipeline's status when the design does not plan
     message: str = ""
 
     def percentile(self, q: float) -> float:
@@ -105,20 +111,34 @@ class MonteCarloResult:
 
 # --- workers (module-level so that they pickle) --------------------------------------------------
 _JOB: dict = {}
+POLL_S = 0.02  # how often the parent polls ``cancel`` while worker processes run
 
 
-def _init(traj, robot, options, contour) -> None:
-    _JOB.update(traj=traj, robot=robot, options=options, contour=contour)
+class _Cancelled(Exception):  # noqa: N818  (a signal; caught in this module)
+    """The caller's ``cancel`` returned True."""
+
+
+def _init(traj, robot, options, contour, stop=None) -> None:
+    _JOB.update(traj=traj, robot=robot, options=options, contour=contour, stop=stop)
+
+
+def _run_one(f: np.ndarray) -> tuple[float, float, float]:
+    j = _JOB
+    target = j["contour"].at if j["contour"] is not None else None
+    sim = simulate(
+        j["traj"], j["robot"], j["options"], target_at=target, plant=perturbed(j["robot"], f)
+    )
+    return sim.max_err, sim.rms_err, sim.u_saturated_fraction
 
 
 def _run_chunk(rows: np.ndarray) -> list[tuple[float, float, float]]:
-    j = _JOB
-    target = j["contour"].at if j["contour"] is not None else None
+    """The runs of one chunk, in order; stops early (a shorter list) once the stop event is set."""
+    stop = _JOB.get("stop")
     out = []
     for f in rows:
-        plant = perturbed(j["robot"], f)
-        sim = simulate(j["traj"], j["robot"], j["options"], target_at=target, plant=plant)
-        out.append((sim.max_err, sim.rms_err, sim.u_saturated_fraction))
+        if stop is not None and stop.is_set():
+            break
+        out.append(_run_one(f))
     return out
 
 
@@ -132,64 +152,139 @@ def monte_carlo(
     mismatch: Mismatch | None = None,
     seed: int | None = 0,
     workers: int | None = None,
+    progress: Callable[[float], None] | None = None,
+    cancel: Callable[[], bool] | None = None,
 ) -> MonteCarloResult:
     """Simulate the nominal plan ``traj`` on ``n_runs`` perturbed plants (see the module docstring).
 
     ``contour``: the spot target between samples (as the pipeline passes ``contour.at``);
-    ``workers``: processes (default: the CPUs, at most 2; 1 runs in this process).
+    ``workers``: processes (default: the CPUs, at most 2; 1 runs in this process);
+    ``progress(frac)``: called as runs finish (after each run in this process, each chunk with
+    processes); ``cancel()``: polled between runs; True stops the study, whose result then has
+    status ``cancelled`` and holds the runs finished so far (``factors`` theirs).
     """
     mm = mismatch or Mismatch()
     opt = options or SimOptions()
+    report = progress or (lambda _f: None)
+    stopped = cancel or (lambda: False)
     t0 = time.perf_counter()
-    nominal = simulate(traj, robot, opt, target_at=contour.at if contour is not None else None)
     factors = _valid_factors(robot, int(n_runs), mm, seed)
     nw = max(1, min(2, os.cpu_count() or 1) if workers is None else int(workers))
-    chunks = [c for c in np.array_split(factors, max(1, 4 * nw)) if len(c)]
-    if nw == 1 or len(factors) < 2:
-        _init(traj, robot, opt, contour)
-        rows = [r for c in chunks for r in _run_chunk(c)]
-    else:
-        with ProcessPoolExecutor(nw, initializer=_init, initargs=(traj, robot, opt, contour)) as ex:
-            rows = [r for part in ex.map(_run_chunk, chunks) for r in part]
+    done: list[list[tuple[float, float, float]]] = []  # per chunk, in order
+    chunks: list[np.ndarray] = []
+    nominal = math.nan
+    if not stopped():
+        nominal = simulate(
+            traj, robot, opt, target_at=contour.at if contour is not None else None
+        ).max_err
+        chunks = [c for c in np.array_split(factors, max(1, 4 * nw)) if len(c)]
+        if nw == 1 or len(factors) < 2:
+            done = _in_process(chunks, (traj, robot, opt, contour), len(factors), report, stopped)
+        else:
+            done = _in_pool(chunks, (traj, robot, opt, contour), nw, report, stopped)
+    cut = sum(len(d) for d in done) < len(factors)
+    rows = [r for d in done for r in d]
+    kept = [f for c, d in zip(chunks, done, strict=False) for f in c[: len(d)]]
     arr = np.array(rows, dtype=float).reshape(-1, 3)
     return MonteCarloResult(
         n_runs=len(arr),
         seed=seed,
         mismatch=mm,
-        nominal_max_err_m=nominal.max_err,
+        nominal_max_err_m=nominal,
         max_err_m=arr[:, 0],
         rms_err_m=arr[:, 1],
         u_saturated_fraction=arr[:, 2],
-        factors=factors,
+        factors=np.array(kept, dtype=float).reshape(-1, 7),
         wall_s=time.perf_counter() - t0,
         workers=nw,
+        status="cancelled" if cut else "ok",
+        message=f"cancelled after {len(arr)} of {len(factors)} runs" if cut else "",
     )
+
+
+def _in_process(chunks, job, n, report, stopped) -> list[list[tuple[float, float, float]]]:
+    _init(*job)
+    done: list[list[tuple[float, float, float]]] = []
+    k = 0
+    for c in chunks:
+        part: list[tuple[float, float, float]] = []
+        done.append(part)
+        for f in c:
+            if stopped():
+                return done
+            part.append(_run_one(f))
+            k += 1
+            report(k / n)
+    return done
+
+
+def _in_pool(chunks, job, nw, report, stopped) -> list[list[tuple[float, float, float]]]:
+    ctx = multiprocessing.get_context()
+    stop = ctx.Event()
+    with ProcessPoolExecutor(nw, mp_context=ctx, initializer=_init, initargs=(*job, stop)) as ex:
+        futs: list[Future] = [ex.submit(_run_chunk, c) for c in chunks]
+        try:
+            pending = set(futs)
+            while pending:
+                if stopped():
+                    stop.set()  # running chunks end after their current run
+                    for f in pending:
+                        f.cancel()  # chunks not started yet never start
+                    break
+                fin, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+                if fin:
+                    report(sum(f.done() for f in futs) / len(futs))
+        finally:
+            stop.set()  # also when progress raised: let the pool's exit come quickly
+        done = []
+        for f in futs:
+            if f.cancelled():
+                break
+            part = f.result()
+            done.append(part)
+            if len(part) < len(chunks[len(done) - 1]):
+                break
+        return done
 
 
 def monte_carlo_design(design, **kw) -> MonteCarloResult:
     """Plan ``design`` (a :class:`mmlib.pipeline.Design`) with the nominal robot and run
-    :func:`monte_carlo` on its trajectory with the pipeline's simulation options."""
+    :func:`monte_carlo` on its trajectory with the pipeline's simulation options (``cancel`` is
+    also polled while the design is planned)."""
     from .pipeline import run
 
-    res = run(design)
+    cancel = kw.get("cancel") or (lambda: False)
+
+    def tick(_f: float) -> None:
+        if cancel():
+            raise _Cancelled
+
+    try:
+        res = run(design, progress=tick)
+    except _Cancelled:
+        return _empty(kw, "cancelled", "cancelled before the first run")
     if res.traj is None:
-        e = np.zeros(0)
-        mm = kw.get("mismatch") or Mismatch()
-        return MonteCarloResult(
-            0,
-            kw.get("seed", 0),
-            mm,
-            math.nan,
-            e,
-            e,
-            e,
-            np.zeros((0, 7)),
-            status=res.status,
-            message=res.message,
-        )
+        return _empty(kw, res.status, res.message)
     o = design.options
     return monte_carlo(
         res.traj, design.robot, o.sim_options(), design.contour if o.split else None, **kw
+    )
+
+
+def _empty(kw: dict, status: str, message: str) -> MonteCarloResult:
+    e = np.zeros(0)
+    mm = kw.get("mismatch") or Mismatch()
+    return MonteCarloResult(
+        0,
+        kw.get("seed", 0),
+        mm,
+        math.nan,
+        e,
+        e,
+        e,
+        np.zeros((0, 7)),
+        status=status,
+        message=message,
     )
 
 

@@ -1,5 +1,7 @@
 """Monte Carlo over model mismatch (issue 5 item 5): exact nominal, reproducibility, percentiles."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -83,3 +85,46 @@ def test_design_that_does_not_plan_is_a_status(robot):
     far = Contour(np.array([[3.0, 0.0], [3.2, 0.0]]))
     m = monte_carlo_design(Design(far, None, robot, PlanOptions()), n_runs=2)
     assert m.status == "unreachable" and m.n_runs == 0
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_cancel_stops_the_runs_and_keeps_those_done(nominal, ref_contour, robot, workers):
+    polls = []
+
+    def cancel():  # true from the 4th poll on
+        polls.append(time.perf_counter())
+        return len(polls) >= 4
+
+    fracs = []
+    kw = dict(n_runs=40, seed=5, workers=workers)
+    t0 = time.perf_counter()
+    m = monte_carlo(
+        nominal.traj, robot, SimOptions(), ref_contour, cancel=cancel, progress=fracs.append, **kw
+    )
+    wall = time.perf_counter() - t0
+    assert m.status == "cancelled" and m.message == f"cancelled after {m.n_runs} of 40 runs"
+    assert m.n_runs < 40 and len(m.max_err_m) == len(m.factors) == m.n_runs
+    if workers == 1:
+        assert m.n_runs == 2 and fracs == [1 / 40, 2 / 40]  # polls: before start, runs 1, 2, 3
+        assert len(polls) == 4
+    else:  # processes: each stops after its current run; the pool closes at once
+        assert time.perf_counter() - polls[-1] < 2.0
+    # the runs kept are the first of the full study, exactly
+    full = monte_carlo(nominal.traj, robot, SimOptions(), ref_contour, **kw)
+    np.testing.assert_array_equal(m.factors, full.factors[: m.n_runs])
+    np.testing.assert_array_equal(m.max_err_m, full.max_err_m[: m.n_runs])
+    assert wall < full.wall_s
+
+
+def test_cancel_before_the_start_runs_nothing(robot, ref_contour):
+    d = Design(ref_contour, None, robot, PlanOptions())
+    m = monte_carlo_design(d, n_runs=5, cancel=lambda: True)
+    assert m.status == "cancelled" and m.n_runs == 0 and len(m.factors) == 0
+    calls = []
+
+    def late():  # the design plans (a few polls inside the pipeline), then the study stops
+        calls.append(1)
+        return len(calls) > 6
+
+    m = monte_carlo_design(d, n_runs=5, cancel=late, workers=1)
+    assert m.status == "cancelled" and m.n_runs < 5
