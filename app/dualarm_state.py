@@ -18,11 +18,14 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 
-import numpy as np
-
-from mmlib.dualarm import CONTROLS, DualArmParams, StudyResult, simulate
+from mmlib.dualarm import CONTROLS, DualArmParams, StudyResult
 from mmlib.dualarm.controller import ControllerParams
-from mmlib.dualarm.study import DEFAULT_MASSES_KG, DEFAULT_STIFFNESSES_N_M
+from mmlib.dualarm.study import (
+    DEFAULT_MASSES_KG,
+    DEFAULT_STIFFNESSES_N_M,
+    assemble_grid,
+    study_job,
+)
 from mmlib.dualarm.task import TaskParams
 
 MAX_RK4_STEP_S = 1e-3  # the plant's integration step stays ≤ 1 ms whatever the sample period
@@ -112,12 +115,6 @@ class StudyRequest:
     workers: int | None = None
 
 
-def study_job(p: DualArmParams) -> tuple[dict[str, object], float]:
-    """One grid point (runs in a pool process): its summary and the peak internal force (N)."""
-    r = simulate(p)
-    return r.summary, float(np.nanmax(np.linalg.norm(r.f_int_N, axis=1)))
-
-
 def study_jobs(req: StudyRequest) -> list[DualArmParams]:
     return [
         req.base.with_(control=c, mass_kg=float(m), stiffness_N_m=float(k))
@@ -136,7 +133,7 @@ def run_study(
         raise DualArmInputError("the study needs at least one mass and one stiffness")
     jobs = study_jobs(req)
     workers = req.workers or min(2, os.cpu_count() or 1)
-    out: list[tuple[dict[str, object], float] | None] = [None] * len(jobs)
+    out: list[dict[str, object] | None] = [None] * len(jobs)
     progress(0.0)
     if workers == 1:
         for i, j in enumerate(jobs):
@@ -160,23 +157,8 @@ def run_study(
     return assemble(req, out)  # type: ignore[arg-type]
 
 
-def assemble(req: StudyRequest, out: list[tuple[dict[str, object], float]]) -> StudyResult:
-    shape = (len(CONTROLS), len(req.masses_kg), len(req.stiffnesses_N_m))
-    summaries = tuple(s for s, _ in out)
-
-    def grid(key: str) -> np.ndarray:
-        return np.array([s[key] for s in summaries], dtype=float).reshape(shape)
-
-    return StudyResult(
-        masses_kg=np.asarray(req.masses_kg, float),
-        stiffnesses_N_m=np.asarray(req.stiffnesses_N_m, float),
-        controls=tuple(CONTROLS),
-        max_rel_err_mm=grid("max_rel_err_mm"),
-        max_abs_err_mm=grid("max_abs_err_mm"),
-        max_int_force_N=np.array([f for _, f in out]).reshape(shape),
-        stable=grid("stable").astype(bool),
-        summaries=summaries,
-    )
+def assemble(req: StudyRequest, out: list[dict[str, object]]) -> StudyResult:
+    return assemble_grid(req.masses_kg, req.stiffnesses_N_m, CONTROLS, tuple(out))
 
 
 def wait_until(

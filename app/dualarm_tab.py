@@ -99,17 +99,24 @@ def summary_markdown(res: DualArmResult) -> str:
 
 
 def study_markdown(st: StudyResult) -> str:
-    """Master-slave / coupled ratios of the max relative and absolute errors per (mass, K)."""
-    rr, ra = st.ratio("max_rel_err_mm"), st.ratio("max_abs_err_mm")
+    """Master-slave / coupled ratios per (mass, K): max relative, tracking-phase RMS relative
+    (after the start-up transient) and max absolute error."""
+    rr, rt = st.ratio("max_rel_err_mm"), st.ratio("tracking_rms_rel_err_mm")
+    ra = st.ratio("max_abs_err_mm")
     head = "| m (kg) \\ K (N/m) | " + " | ".join(f"{k:.0e}" for k in st.stiffnesses_N_m) + " |"
     sep = "|---" * (len(st.stiffnesses_N_m) + 1) + "|"
     body = [
-        f"| {m:g} | " + " | ".join(f"{rr[i, j]:.2f} / {ra[i, j]:.1f}" for j in range(rr.shape[1]))
+        f"| {m:g} | "
+        + " | ".join(
+            f"{rr[i, j]:.2f} / {rt[i, j]:.2f} / {ra[i, j]:.1f}" for j in range(rr.shape[1])
+        )
+        + " |"
         for i, m in enumerate(st.masses_kg)
     ]
     n_unstable = int(np.sum(~st.stable))
     return (
-        "**master-slave ÷ coupled**, relative / absolute error (> 1: coupled better); "
+        "**master-slave ÷ coupled** (> 1: coupled better): max relative / tracking RMS relative "
+        "(after the start-up transient) / max absolute error; "
         f"{st.stable.size - n_unstable} of {st.stable.size} runs stable\n\n"
         + "\n".join([head, sep, *body])
     )
@@ -231,18 +238,21 @@ class DualArmTab:
             aspect=1.8,
         )
         self.fig4_folder = gui.add_folder("Fig. 4 study (coupled vs master-slave)")
-        self.p_fig4_rel = self.p_fig4_abs = None
+        self.p_fig4: list[Any] = []
         self._make_study_plots(np.asarray(grid_values(DEFAULT_GRID, DualArmParams())[1]), None)
 
     def _make_study_plots(self, ks: np.ndarray, st: StudyResult | None) -> None:
-        """(Re)create the two Fig. 4 charts: one curve per (control, K) against the mass."""
+        """(Re)create the Fig. 4 charts: one curve per (control, K) against the mass."""
         gui = self.client.gui
-        for h in (self.p_fig4_rel, self.p_fig4_abs):
-            if h is not None:
-                h.remove()
+        for h in self.p_fig4:
+            h.remove()
         handles = []
         for what, title in (
             ("max_rel_err_mm", "Fig. 4: max relative error (mm) vs mass (kg)"),
+            (
+                "tracking_rms_rel_err_mm",
+                "Fig. 4: RMS relative error after the start-up transient (mm) vs mass (kg)",
+            ),
             ("max_abs_err_mm", "Fig. 4: max absolute error (mm) vs mass (kg)"),
         ):
             series = [_series("m (kg)", "black")]
@@ -269,7 +279,7 @@ class DualArmTab:
                         aspect=1.5,
                     )
                 )
-        self.p_fig4_rel, self.p_fig4_abs = handles
+        self.p_fig4 = handles
 
     def _wire(self) -> None:
         for h in (self.i_mass, self.i_k, self.i_T, self.i_v, self.i_err, self.i_ctrl):

@@ -72,7 +72,7 @@ def fig_b2(r1, r2, path: Path) -> None:
 
 
 def fig_grid(g, path: Path) -> None:
-    fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig, ax = plt.subplots(1, 4, figsize=(17, 3.8))
     k = g.stiffnesses_N_m / 1e3
     for i, m in enumerate(g.masses_kg):
         c = plt.cm.viridis(i / max(1, len(g.masses_kg) - 1))
@@ -80,13 +80,15 @@ def fig_grid(g, path: Path) -> None:
         ax[0].plot(k, g.max_rel_err_mm[1, i], "--s", color=c, label=f"master-slave {m:g} kg")
         ax[1].plot(k, g.ratio("max_abs_err_mm")[i], "-o", color=c, label=f"{m:g} kg")
         ax[2].plot(k, g.ratio("max_rel_err_mm")[i], "-o", color=c, label=f"{m:g} kg")
+        ax[3].plot(k, g.ratio("tracking_rms_rel_err_mm")[i], "-o", color=c, label=f"{m:g} kg")
     ax[0].set_title("max relative error (mm)")
     ax[1].set_title("absolute error: master-slave / coupled")
-    ax[2].set_title("relative error: master-slave / coupled")
+    ax[2].set_title("max relative error: master-slave / coupled")
+    ax[3].set_title("RMS relative error, t ≥ 0.5 s: master-slave / coupled", fontsize=9)
     for a in ax:
         a.set_xlabel("stiffness K (kN/m)")
-    ax[1].axhline(1, color="k", lw=0.5)
-    ax[2].axhline(1, color="k", lw=0.5)
+    for a in ax[1:]:
+        a.axhline(1, color="k", lw=0.5)
     ax[0].legend(fontsize=6, ncol=2)
     ax[1].legend(fontsize=7)
     fig.tight_layout()
@@ -107,6 +109,10 @@ def main() -> int:
     print("masses", g.masses_kg, "stiffnesses", g.stiffnesses_N_m)
     print("abs ratio ms/coupled\n", g.ratio("max_abs_err_mm"))
     print("rel ratio ms/coupled\n", g.ratio("max_rel_err_mm"))
+    print("rms rel ratio ms/coupled\n", g.ratio("rms_rel_err_mm"))
+    print("tracking rms rel ratio ms/coupled\n", g.ratio("tracking_rms_rel_err_mm"))
+    print("tracking rms rel coupled\n", g.tracking_rms_rel_err_mm[0])
+    print("tracking rms rel master-slave\n", g.tracking_rms_rel_err_mm[1])
     print("stable coupled\n", g.stable[0], "\nstable ms\n", g.stable[1])
     return 0
 

@@ -32,6 +32,25 @@ def test_summary_keys_exact(k1e5):
     json.dumps(s)  # serialisable
 
 
+def test_summary_metrics_consistent(k1e5):
+    """RMS ≤ max; the tracking phase leaves out the start-up peak; the internal force is K X_r
+    (X_rd ≈ 0 here: the grippers meet), so its peak is K times the peak relative error."""
+    s, r = k1e5.summary, k1e5
+    assert 0 < s["rms_rel_err_mm"] < s["max_rel_err_mm"]
+    assert 0 < s["rms_abs_err_mm"] < s["max_abs_err_mm"]
+    late = r.rel_err_mm[r.t >= 0.5]
+    assert s["tracking_max_rel_err_mm"] == pytest.approx(late.max())
+    assert s["tracking_rms_rel_err_mm"] == pytest.approx(np.sqrt(np.mean(late**2)))
+    assert s["tracking_max_rel_err_mm"] < s["max_rel_err_mm"]  # the start-up transient is out
+    assert s["max_int_force_N"] == pytest.approx(1e5 * s["max_rel_err_mm"] * 1e-3, rel=0.01)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 2.0, 5.0])
+def test_startup_window_validated(bad):
+    with pytest.raises(ValueError, match="start-up window"):
+        DualArmParams(startup_s=bad)
+
+
 def test_k1e5_stable_small_relative_error_jitter_at_turn(k1e5):
     s = k1e5.summary
     assert s["stable"] and s["saturated_fraction"] == 0.0
@@ -129,6 +148,32 @@ def test_stiffness_trend(grid_corners):
     ms_rel = [g[14.0, k, "master-slave"]["max_rel_err_mm"] for k in (2e4, 6e4, 1e5)]
     assert ms_rel[0] > ms_rel[1] > ms_rel[2]
     assert _ratio(g, 14.0, 1e5, "max_rel_err_mm") < _ratio(g, 14.0, 2e4, "max_rel_err_mm")
+
+
+def test_tracking_phase_relative_error_trends(grid_corners):
+    """After the start-up transient (t ≥ 0.5 s) the RMS relative error favours coupled control
+    everywhere on these corners, more so for heavier and (weakly, ≈ 8 %) for stiffer objects:
+    master-slave's error there is the one-sample lag of the master's motion (≈ V·T) plus the
+    unmodelled object, coupled's the friction reversals at the turn (see dualarm_README.md)."""
+    g, key = grid_corners, "tracking_rms_rel_err_mm"
+    assert all(_ratio(g, m, k, key) > 1.1 for m, k in ((2.0, 6e4), (14.0, 2e4), (14.0, 1e5)))
+    assert _ratio(g, 14.0, 6e4, key) > 1.2 * _ratio(g, 2.0, 6e4, key)
+    assert _ratio(g, 14.0, 1e5, key) > 1.04 * _ratio(g, 14.0, 2e4, key)
+
+
+def test_coupled_relative_error_is_the_unmodelled_friction(k1e5):
+    """D̂ has no friction: without it in the plant, coupled control's start-up peak and turn bump
+    nearly vanish, while master-slave keeps its one-sample lag of the master's motion (V·T)."""
+    from mmlib.dualarm import load_named_arm
+
+    a, b = load_named_arm("corke"), load_named_arm("puma760")
+    smooth = (a.scaled(friction=0.0), b.scaled(friction=0.0))
+    r = simulate(DualArmParams(), smooth)
+    assert r.summary["max_rel_err_mm"] < 0.2 < 0.5 < k1e5.summary["max_rel_err_mm"]
+    assert _window(r, 0.6, 0.9).max() < 0.05 < 0.3 < _window(k1e5, 0.6, 0.9).max()
+    ms = simulate(DualArmParams(control="master-slave"), smooth).summary
+    lag_mm = 0.065 * 0.005 * 1e3
+    assert ms["tracking_rms_rel_err_mm"] > 0.8 * lag_mm
 
 
 def test_csv_columns(k1e5):

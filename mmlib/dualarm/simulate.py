@@ -33,7 +33,8 @@ from .task import TaskParams, reference
 ARM_A_SETS = ("corke", "akb")
 SUMMARY_KEYS = (
     "control", "mass_kg", "stiffness_N_m", "max_rel_err_mm", "max_abs_err_mm",
-    "saturated_fraction", "max_abs_tau_Nm", "gains", "stable",
+    "saturated_fraction", "max_abs_tau_Nm", "gains", "stable", "rms_rel_err_mm",
+    "rms_abs_err_mm", "tracking_rms_rel_err_mm", "tracking_max_rel_err_mm", "max_int_force_N",
 )  # fmt: skip
 CSV_COLUMNS = (
     "t_s", "xo_y_m", "xo_z_m", "xod_y_m", "xod_z_m", "abs_err_mm", "xr_y_m", "xr_z_m",
@@ -57,6 +58,9 @@ class DualArmParams:
     controller: ControllerParams = field(default_factory=ControllerParams)
     stable_err_limit_mm: float = 10.0  # a run whose errors exceed this is not "stable"
     stable_sat_fraction: float = 0.02  # ... nor one saturated in more than this share of samples
+    # the tracking-phase metrics leave out [0, startup_s): the start-up transient (friction
+    # break-away and model error), corrected in ≈ 0.45 s (paper §5: "quickly corrected to ≈ zero")
+    startup_s: float = 0.5
 
     def __post_init__(self) -> None:
         if self.control not in CONTROLS:
@@ -72,6 +76,10 @@ class DualArmParams:
         if not 1 <= self.substeps <= 1000:
             raise ValueError(f"substeps must lie in 1..1000, got {self.substeps}")
         ObjectParams(self.mass_kg, (self.stiffness_N_m,) * 2, (self.coupling_damping_N_s_m,) * 2)
+        if not 0.0 <= self.startup_s < self.task.duration_s:
+            raise ValueError(
+                f"start-up window must lie in [0, {self.task.duration_s:g}) s, got {self.startup_s}"
+            )
 
     def with_(self, **kw: object) -> DualArmParams:
         return dataclasses.replace(self, **kw)  # type: ignore[arg-type]
@@ -150,9 +158,18 @@ def model_gains(params: DualArmParams, a: ArmModel, b: ArmModel, a_hat: ArmModel
     return gam, (min(rel), max(rel))
 
 
-def simulate(params: DualArmParams) -> DualArmResult:
-    """Run the 2 s carrying task under the selected control; see ``DualArmResult``."""
-    pa, pb = arms(params)
+def _rms(v: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(v))))
+
+
+def simulate(
+    params: DualArmParams, arm_params: tuple[ArmParams, ArmParams] | None = None
+) -> DualArmResult:
+    """Run the 2 s carrying task under the selected control; see ``DualArmResult``.
+
+    ``arm_params``: true arms (a, b) other than the named files (sensitivity studies); the
+    controller's models are built from them as usual."""
+    pa, pb = arm_params or arms(params)
     a, b = ArmModel.from_params(pa), ArmModel.from_params(pb)
     cp = params.controller
     a_hat, b_hat = estimated_arm(pa, cp.model_error), estimated_arm(pb, cp.model_error)
@@ -204,6 +221,8 @@ def simulate(params: DualArmParams) -> DualArmResult:
     done = np.isfinite(abs_err)
     max_abs, max_rel = float(np.max(abs_err[done])), float(np.max(rel_err[done]))
     sat_frac = float(np.mean(np.any(sat, axis=1)[done]))  # over the simulated samples
+    track = done & (t >= params.startup_s)
+    rel_track = rel_err[track] if track.any() else np.array([np.nan])
     stable = bool(
         completed
         and max_abs <= params.stable_err_limit_mm
@@ -220,6 +239,11 @@ def simulate(params: DualArmParams) -> DualArmResult:
         "max_abs_tau_Nm": [float(v) for v in np.nanmax(np.abs(tau), axis=0)],
         "gains": gains.as_dict(),
         "stable": stable,
+        "rms_rel_err_mm": _rms(rel_err[done]),
+        "rms_abs_err_mm": _rms(abs_err[done]),
+        "tracking_rms_rel_err_mm": _rms(rel_track),
+        "tracking_max_rel_err_mm": float(np.max(rel_track)),
+        "max_int_force_N": float(np.max(np.linalg.norm(f_int[done], axis=1))),
     }
     return DualArmResult(
         params=params, t=t, xo=xo, xo_d=xo_d, xr=xr, xr_d=xr_d, abs_err_mm=abs_err,

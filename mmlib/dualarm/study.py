@@ -26,6 +26,9 @@ class StudyResult:
     max_rel_err_mm: np.ndarray
     max_abs_err_mm: np.ndarray
     max_int_force_N: np.ndarray
+    rms_rel_err_mm: np.ndarray
+    tracking_rms_rel_err_mm: np.ndarray  # RMS after the start-up transient (t ≥ startup_s)
+    rms_abs_err_mm: np.ndarray
     stable: np.ndarray
     summaries: tuple[dict[str, object], ...]
 
@@ -35,9 +38,32 @@ class StudyResult:
         return v[self.controls.index("master-slave")] / v[self.controls.index("coupled")]
 
 
-def _run(p: DualArmParams) -> tuple[dict[str, object], float]:
-    r = simulate(p)
-    return r.summary, float(np.nanmax(np.linalg.norm(r.f_int_N, axis=1)))
+def study_job(p: DualArmParams) -> dict[str, object]:
+    """One grid point (picklable, for a process pool): its summary."""
+    return simulate(p).summary
+
+
+def assemble_grid(
+    masses_kg: tuple[float, ...],
+    stiffnesses_N_m: tuple[float, ...],
+    controls: tuple[str, ...],
+    summaries: tuple[dict[str, object], ...],
+) -> StudyResult:
+    """The grid's arrays from its summaries, ordered control, mass, stiffness (C order)."""
+    shape = (len(controls), len(masses_kg), len(stiffnesses_N_m))
+
+    def grid(key: str) -> np.ndarray:
+        return np.array([s[key] for s in summaries], dtype=float).reshape(shape)
+
+    return StudyResult(
+        masses_kg=np.asarray(masses_kg, float), stiffnesses_N_m=np.asarray(stiffnesses_N_m, float),
+        controls=tuple(controls), max_rel_err_mm=grid("max_rel_err_mm"),
+        max_abs_err_mm=grid("max_abs_err_mm"), max_int_force_N=grid("max_int_force_N"),
+        rms_rel_err_mm=grid("rms_rel_err_mm"),
+        tracking_rms_rel_err_mm=grid("tracking_rms_rel_err_mm"),
+        rms_abs_err_mm=grid("rms_abs_err_mm"), stable=grid("stable").astype(bool),
+        summaries=tuple(summaries),
+    )  # fmt: skip
 
 
 def run_grid(
@@ -59,20 +85,8 @@ def run_grid(
     ]  # fmt: skip
     workers = workers or min(2, os.cpu_count() or 1)
     if workers == 1:
-        out = [_run(j) for j in jobs]
+        out = [study_job(j) for j in jobs]
     else:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            out = list(ex.map(_run, jobs, chunksize=max(1, len(jobs) // (4 * workers))))
-    shape = (len(controls), len(masses_kg), len(stiffnesses_N_m))
-    summaries = tuple(s for s, _ in out)
-
-    def grid(key: str) -> np.ndarray:
-        return np.array([s[key] for s in summaries], dtype=float).reshape(shape)
-
-    return StudyResult(
-        masses_kg=np.asarray(masses_kg, float), stiffnesses_N_m=np.asarray(stiffnesses_N_m, float),
-        controls=tuple(controls), max_rel_err_mm=grid("max_rel_err_mm"),
-        max_abs_err_mm=grid("max_abs_err_mm"),
-        max_int_force_N=np.array([f for _, f in out]).reshape(shape),
-        stable=grid("stable").astype(bool), summaries=summaries,
-    )  # fmt: skip
+            out = list(ex.map(study_job, jobs, chunksize=max(1, len(jobs) // (4 * workers))))
+    return assemble_grid(masses_kg, stiffnesses_N_m, controls, tuple(out))

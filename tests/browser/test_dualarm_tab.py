@@ -72,7 +72,7 @@ def test_opens_with_the_default_result(dpage):
     assert 0 < float(st["maxRelErrMm"]) < 2.0
     body = dpage.inner_text("body")
     assert "gains meet the theorem's bounds" in body
-    assert dpage.locator(".uplot:visible").count() >= 5  # 3 time series + 2 Fig. 4 charts
+    assert dpage.locator(".uplot:visible").count() >= 6  # 3 time series + 3 Fig. 4 charts
 
 
 def test_stiffer_object_saturates(dpage):
