@@ -83,8 +83,13 @@ def summary_markdown(res: DualArmResult) -> str:
         ("saturated fraction", f"{100 * float(s['saturated_fraction']):.1f} %"),
         ("saturated joints", ", ".join(JOINTS[i] for i in sat) or "none"),
         ("max relative error (mm)", s["max_rel_err_mm"]),
+        (
+            f"RMS relative error after {res.params.startup_s:g} s (mm)",
+            s["tracking_rms_rel_err_mm"],
+        ),
         ("max absolute error (mm)", s["max_abs_err_mm"]),
-        ("max internal force (N)", float(np.nanmax(np.linalg.norm(res.f_int_N, axis=1)))),
+        ("RMS absolute error (mm)", s["rms_abs_err_mm"]),
+        ("max internal force (N)", s["max_int_force_N"]),
         ("max abs τ a2, a3, b2, b3 (N·m)", ", ".join(f"{v:.0f}" for v in tmax)),  # type: ignore[union-attr]
         ("τ limits (N·m)", ", ".join(f"{v:.0f}" for v in lim)),
         ("completed", res.completed),
