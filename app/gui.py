@@ -13,7 +13,7 @@ import dataclasses
 import html
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -104,6 +104,8 @@ class AnalysisRequest:
     kind: str  # "speed" (max_feasible_speed) | "mc" (Monte Carlo)
     state: DesignState
     robot: RobotParams
+    # set by "Cancel analysis" (or a newer request): the core polls it between runs and steps
+    cancel: threading.Event = field(default_factory=threading.Event, compare=False)
 
 
 @dataclass(frozen=True)
@@ -114,6 +116,10 @@ class AnalysisOutcome:
 
 
 MC_RUNS = 100
+ANALYSIS_NOTE = (
+    "Runs in the background, one analysis at a time per tab; a new press supersedes the one "
+    "before, and Cancel analysis stops it (the last finished results stay)."
+)
 
 
 @dataclass(frozen=True)
@@ -150,6 +156,10 @@ class DesignerTab:
         self._result_knots: Any = None  # knots placed by the optimized / lowpass split
         self._knots_cloud: Any = None  # their read-only dots
         self._found_speed: Any = None  # the SpeedResult of "Find max speed" (or None)
+        self._analysis_req: AnalysisRequest | None = None  # the newest analysis submitted
+        self._analysis_kept = (ANALYSIS_NOTE, None, True)  # last finished: text, speed, no apply
+        self._cancel_t: float | None = None  # when Cancel analysis was pressed (perf_counter)
+        self._analysis_shown_t = 0.0  # last progress text update (throttle)
         data = DEFAULT_CONTOUR.read_bytes()
         contour, _, _, _ = load_source(data, DEFAULT_CONTOUR.name, None, robot)
         self.state = DesignState(
@@ -170,6 +180,7 @@ class DesignerTab:
         self.analysis: Worker[AnalysisRequest, AnalysisOutcome] = Worker(
             _compute_analysis,
             self._apply_analysis,
+            on_progress=self._on_analysis_progress,
             name=f"mm-analysis-{client.client_id}",
         )
         # scene updates travel after the plots, paced to the browser's frames (see app.pacer)
@@ -268,17 +279,21 @@ class DesignerTab:
         with gui.add_folder("Analyses", expand_by_default=False):
             self.a_speed = gui.add_button(
                 "Find max speed",
-                hint="the process speed if it works, else the highest that does (bisection)",
+                hint="the highest process speed that works, above or below the one set "
+                "(doubling up, then bisection)",
             )
             self.a_mc = gui.add_button(
                 f"Monte Carlo ({MC_RUNS} runs)",
                 hint="max spot error over plants with ±20 % macro and ±10 % micro mismatch",
             )
-            self.a_apply = gui.add_button("Apply found speed", disabled=True)
-            self.a_result = gui.add_markdown(
-                "Runs in the background, one analysis at a time per tab; a new press "
-                "supersedes the result of the one before."
+            self.a_cancel = gui.add_button(
+                "Cancel analysis",
+                icon=viser.Icon.PLAYER_STOP,
+                disabled=True,
+                hint="stop the running analysis (the design and the last results stay)",
             )
+            self.a_apply = gui.add_button("Apply found speed", disabled=True)
+            self.a_result = gui.add_markdown(ANALYSIS_NOTE)
         with gui.add_folder("Playback"):
             self.play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
             self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
@@ -338,6 +353,7 @@ class DesignerTab:
             h.on_update(self._guard(self._on_params))
         self.a_speed.on_click(self._guard(lambda _e: self._run_analysis("speed")))
         self.a_mc.on_click(self._guard(lambda _e: self._run_analysis("mc")))
+        self.a_cancel.on_click(self._guard(lambda _e: self._cancel_analysis()))
         self.a_apply.on_click(self._guard(self._on_apply_speed))
         self.play.on_click(lambda _e: setattr(self, "_playing", True))
         self.pause.on_click(lambda _e: setattr(self, "_playing", False))
@@ -905,33 +921,75 @@ class DesignerTab:
 
     # --- analyses (their own worker) -----------------------------------------------------------
     def _run_analysis(self, kind: str) -> None:
-        with self._lock:
-            st = self.state
         if kind == "speed":
-            self._found_speed = None
-            self.a_apply.disabled = True
-            what = "Finding the highest speed that works (0.2–3 s)…"
+            what = "Finding the highest speed that works, above or below the one set (0.2–3 s)…"
         else:
             what = (
                 f"Monte Carlo, {MC_RUNS} runs in one process (workers=1 keeps the server "
                 "responsive; about 10 s)…"
             )
-        self.analysis.submit(AnalysisRequest(kind, st, self.robot))
-        self.a_result.content = what
+        # under the lock: a result applied on the analysis thread waits for this to finish
+        with self._lock:
+            req = AnalysisRequest(kind, self.state, self.robot)
+            old, self._analysis_req = self._analysis_req, req
+            if old is not None:
+                old.cancel.set()  # superseded: stop it at its next check, not at its end
+            self._cancel_t = None
+            if kind == "speed":
+                self._found_speed = None
+                self.a_apply.disabled = True
+            self.a_cancel.disabled = False
+            self.a_result.content = what
+            self.analysis.submit(req)
+
+    def _cancel_analysis(self) -> None:
+        with self._lock:
+            req = self._analysis_req
+            if req is None or req.cancel.is_set() or not self.analysis.busy:
+                return  # nothing running (the button is disabled then anyway)
+            self._cancel_t = time.perf_counter()
+            req.cancel.set()
+        self.a_cancel.disabled = True
+        self.a_result.content = "Cancelling…"
+
+    def _on_analysis_progress(self, gen: int, frac: float) -> None:
+        req = self._analysis_req
+        now = time.monotonic()
+        if (
+            req is None
+            or req.kind != "mc"
+            or req.cancel.is_set()
+            or gen != self.analysis.generation
+        ):
+            return
+        if now - self._analysis_shown_t < 0.25 and frac < 1.0:
+            return
+        self._analysis_shown_t = now
+        self.a_result.content = f"Monte Carlo: {round(frac * MC_RUNS)} of {MC_RUNS} runs…"
+
+    def _analysis_finished(self, gen: int) -> None:
+        with self._lock:
+            if gen == self.analysis.generation:  # else a newer one runs: its button stays on
+                self.a_cancel.disabled = True
+                self._analysis_req = None
 
     def _apply_analysis(self, job: JobResult[AnalysisOutcome]) -> None:
         if self._closed:
             return
+        self._analysis_finished(job.generation)
         if not job.ok or job.value is None:
             self.a_result.content = f"Analysis failed: {job.error}"
             self.notify("Analysis failed", job.error or "unknown error", error=True)
             return
         out = job.value
+        if out.value.status == "cancelled":
+            self._show_cancelled(out)
+            return
         if out.kind == "speed":
             r = out.value
             self._found_speed = r
             self.a_result.content = speed_markdown(r, job.elapsed_ms)
-            usable = r.status != "infeasible" and r.speed_m_s != out.speed_cap_m_s
+            usable = r.ok and r.speed_m_s != out.speed_cap_m_s
             self.a_apply.disabled = not usable
             body = r.message or f"the process speed {_speed_text(r.speed_m_s)} works"
             self.notify(
@@ -951,6 +1009,23 @@ class DesignerTab:
                     "Monte Carlo done",
                     f"{mc.n_runs} runs: p50 {p['p50_mm']:.3f} mm, p99 {p['p99_mm']:.3f} mm",
                 )
+        self._analysis_kept = (self.a_result.content, self._found_speed, self.a_apply.disabled)
+
+    def _show_cancelled(self, out: AnalysisOutcome) -> None:
+        """Back to the last finished analysis (its text, its found speed) and say so."""
+        text, found, no_apply = self._analysis_kept
+        self._found_speed = found
+        self.a_apply.disabled = no_apply
+        what = "Find max speed" if out.kind == "speed" else "Monte Carlo"
+        after = ""
+        if self._cancel_t is not None:
+            after = f", {(time.perf_counter() - self._cancel_t) * 1e3:.0f} ms after the press"
+        self.a_result.content = f"_{what} cancelled ({out.value.message}{after})._\n\n{text}"
+        self.notify(
+            "Analysis cancelled",
+            f"{what}: {out.value.message}{after}; the design and the last finished results "
+            "are kept.",
+        )
 
     def _on_apply_speed(self, _e: Any) -> None:
         r = self._found_speed
@@ -1011,6 +1086,9 @@ class DesignerTab:
 
     def close(self) -> None:
         self._closed = True
+        req = self._analysis_req
+        if req is not None:
+            req.cancel.set()  # the analysis thread stops at its next check
         self.worker.close(timeout=0.5)
         self.analysis.close(timeout=0.5)
         self.pacer.close(timeout=0.5)
@@ -1073,8 +1151,12 @@ def field_message(res: Any) -> str:
 
 
 def _compute_analysis(req: AnalysisRequest, progress) -> AnalysisOutcome:
-    """Run one analysis on the design as it was when the button was pressed (worker thread)."""
+    """Run one analysis on the design as it was when the button was pressed (worker thread).
+
+    ``req.cancel`` stops it at the core's next check (a result with status cancelled); ``progress``
+    raises the worker's Superseded once a newer analysis waits."""
     d = req.state.to_design(req.robot)
+    stop = req.cancel.is_set
     cap = d.options.speed_cap
     if req.kind == "speed":
         from mmlib.autosplit import max_feasible_speed
@@ -1084,14 +1166,23 @@ def _compute_analysis(req: AnalysisRequest, progress) -> AnalysisOutcome:
         if knots is None and d.options.split_method != "optimized":
             # spline: the knots the run places; lowpass ignores them (no knot search wanted)
             knots = default_knots(d.contour, d.robot)
-        return AnalysisOutcome(
-            "speed", max_feasible_speed(d.contour, d.robot, d.options, knots), cap
+        found = max_feasible_speed(
+            d.contour, d.robot, d.options, knots, progress=progress, cancel=stop
         )
+        return AnalysisOutcome("speed", found, cap)
     from mmlib.montecarlo import Mismatch, monte_carlo_design
 
     return AnalysisOutcome(
         "mc",
-        monte_carlo_design(d, n_runs=MC_RUNS, seed=0, mismatch=Mismatch(0.2, 0.1), workers=1),
+        monte_carlo_design(
+            d,
+            n_runs=MC_RUNS,
+            seed=0,
+            mismatch=Mismatch(0.2, 0.1),
+            workers=1,
+            progress=progress,
+            cancel=stop,
+        ),
         cap,
     )
 
@@ -1109,9 +1200,7 @@ def speed_markdown(r: Any, elapsed_ms: float) -> str:
         ("time (s)", f"{elapsed_ms / 1e3:.2f}"),
     ]
     body = "\n".join(f"| {k} | {v} |" for k, v in rows)
-    note = r.message or (
-        "The requested speed works; raise the process speed (or tick No speed cap) to search higher."
-    )
+    note = r.message
     return "**Find max speed**\n\n| | |\n|---|---|\n" + body + "\n\n" + note
 
 

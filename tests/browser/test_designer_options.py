@@ -86,7 +86,9 @@ def test_find_max_speed(server, page):
     page.get_by_text("Max speed:", exact=False).first.wait_for(state="visible", timeout=30_000)
     wait_until(lambda: tab._found_speed is not None, what="the speed result")
     r = tab._found_speed
-    assert r.status in ("ok", "reduced") and r.speed_m_s is not None
+    # the default 0.53 m/s works and the auto knots hold more: the search went above the cap
+    assert r.status == "raised" and r.speed_m_s > 0.53 and r.requested_m_s == 0.53
+    wait_until(lambda: not tab.a_apply.disabled, what="Apply found speed enabled")
     assert "Find max speed" in tab.a_result.content and "max speed" in tab.a_result.content
     assert tab.worker.generation == gen  # the analysis ran on its own worker
 

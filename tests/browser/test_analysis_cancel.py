@@ -1,0 +1,111 @@
+"""Cancelling an analysis in a real browser: "Cancel analysis" is on only while one runs, stops a
+Monte Carlo study within about one simulation (the analysis thread is idle again), says so in a
+notification, keeps the design and the last finished analysis, and leaves the design's worker
+untouched; a new analysis pressed while one runs stops the old one too."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from playwright.sync_api import expect
+
+from .harness import idle, only_tab, status, wait_result, wait_until
+
+pytestmark = pytest.mark.browser
+
+MC_BUTTON = "Monte Carlo (100 runs)"
+
+
+def open_analyses(page) -> None:
+    """Expand the Analyses folder (retried: a click during a re-render can be lost)."""
+    btn = page.get_by_role("button", name="Find max speed")
+    for _ in range(5):
+        if btn.is_visible():
+            return
+        page.get_by_text("Analyses", exact=True).first.click()
+        try:
+            btn.wait_for(state="visible", timeout=3_000)
+            return
+        except Exception:
+            pass
+    raise AssertionError("the Analyses folder did not open")
+
+
+def start_mc(page, tab, min_runs: int = 2) -> None:
+    """Press Monte Carlo and wait until it has finished a few of its runs."""
+    page.get_by_role("button", name=MC_BUTTON).click()
+    wait_until(lambda: tab.analysis.busy, 10, "the Monte Carlo job started")
+
+    def runs() -> int:
+        c = tab.a_result.content
+        return int(c.split(":")[1].split("of")[0]) if c.startswith("Monte Carlo: ") else 0
+
+    wait_until(lambda: runs() >= min_runs, 60, f"{min_runs} Monte Carlo runs")
+
+
+def test_cancel_stops_monte_carlo_and_keeps_the_rest(server, page):
+    tab = only_tab(server)
+    idle(tab)
+    open_analyses(page)
+    cancel = page.get_by_role("button", name="Cancel analysis")
+    expect(cancel).to_be_disabled()  # nothing runs yet
+    # a finished analysis first: its result must survive the cancelled one
+    page.get_by_role("button", name="Find max speed").click()
+    page.get_by_text("Max speed:", exact=False).first.wait_for(state="visible", timeout=30_000)
+    wait_until(lambda: tab._found_speed is not None and not tab.analysis.busy, 30, "speed")
+    found, kept = tab._found_speed, tab.a_result.content
+    assert found.status == "raised" and found.speed_m_s > 0.53  # above the default cap
+    expect(cancel).to_be_disabled()
+
+    before, shown, gen = status(page), tab._shown, tab.worker.generation
+    start_mc(page, tab)
+    expect(cancel).to_be_enabled()
+    expect(page.get_by_role("button", name="Apply found speed")).to_be_enabled()
+    t0 = time.perf_counter()
+    cancel.click()
+    page.get_by_text("Analysis cancelled", exact=True).first.wait_for(
+        state="visible", timeout=10_000
+    )
+    wait_until(lambda: not tab.analysis.busy, 10, "the analysis thread idle")
+    took = time.perf_counter() - t0
+    mc = tab.analysis.last_result.value.value
+    assert mc.status == "cancelled" and 2 <= mc.n_runs < 100, mc.message
+    assert took < 5.0, took  # one simulation (0.1–0.3 s) plus the browser round trips
+    expect(cancel).to_be_disabled()
+    # the computation stopped: nothing arrives later, the thread stays idle
+    time.sleep(1.5)
+    assert not tab.analysis.busy and tab.analysis.last_result.value.value is mc
+    assert page.get_by_text("Monte Carlo done", exact=True).count() == 0
+    # the last finished analysis is back, with its speed still applicable
+    md = tab.a_result.content
+    assert md.startswith("_Monte Carlo cancelled (cancelled after") and kept in md
+    assert tab._found_speed is found and not tab.a_apply.disabled
+    # the design and its worker were not touched
+    assert tab.worker.generation == gen and tab._shown is shown
+    now = status(page)
+    assert (now["gen"], now["status"], now["maxErrMm"]) == (
+        before["gen"],
+        before["status"],
+        before["maxErrMm"],
+    )
+    page.get_by_role("button", name="Auto-place knots").click()
+    assert wait_result(page, int(before["gen"]))["status"] == "ok"
+
+
+def test_a_new_analysis_stops_the_running_one(server, page):
+    tab = only_tab(server)
+    idle(tab)
+    wait_until(lambda: not tab.analysis.busy, 30, "no analysis running")
+    start_mc(page, tab)
+    n = tab.analysis.generation
+    t0 = time.perf_counter()
+    page.get_by_role("button", name="Find max speed").click()
+    wait_until(lambda: tab.analysis.generation == n + 1, 10, "the speed search submitted")
+    wait_until(lambda: not tab.analysis.busy, 30, "the speed search done")
+    took = time.perf_counter() - t0
+    out = tab.analysis.last_result.value
+    assert out.kind == "speed" and out.value.status == "raised"
+    assert took < 8.0, took  # the superseded study did not run its ~100 simulations first
+    expect(page.get_by_role("button", name="Cancel analysis")).to_be_disabled()
+    assert page.get_by_text("Monte Carlo done", exact=True).count() == 0
