@@ -16,7 +16,9 @@
   ``parts/<id>.csv`` (the planned trajectory, SPEC §3 columns) and ``parts/<id>.json`` (the summary,
   SPEC §3 keys plus ``id`` and ``source``), ``batch.json`` (options and run statistics). The id is
   the index in the input and a hash of the placed points (``0007-3fa2c1d9``); names from inside a
-  file are never used as paths.
+  file are never used as paths. A text cell (:data:`TEXT_COLUMNS`) that a spreadsheet would run as
+  a formula (it starts with ``=``, ``+``, ``-``, ``@``, tab or CR) gets a leading ``'``; numbers are
+  written as they are.
 - **Failures**: a contour that fails (unreachable, infeasible, field, error…) gets its status and
   message in the index and does not stop the others. Exit status 0 when every contour is ``ok``,
   1 when some failed, 2 for bad input.
@@ -233,26 +235,34 @@ def estimate_cost_s(part: Part, options: PlanOptions) -> float:
 
 
 # --- output --------------------------------------------------------------------------------------
-def _cell(v: Any) -> str:
+# the first characters that make a spreadsheet read a cell as a formula (OWASP "CSV injection"),
+# with their full-width forms, which some spreadsheets in East Asian locales read the same way
+FORMULA_TRIGGERS = ("=", "+", "-", "@", "\t", "\r", "\uff1d", "\uff0b", "\uff0d", "\uff20")
+# index columns holding text (names from the input, messages); every other column is a number,
+# a boolean or empty
+TEXT_COLUMNS = ("id", "source", "status", "message", "planner", "traj_csv", "summary_json")
+
+
+def spreadsheet_text(text: str) -> str:
+    """A text cell a spreadsheet shows as text: one starting (after any spaces) with a character
+    that starts a formula (``=cmd()``, ``+1``, ``-2+3``, ``@SUM``, tab, CR) gets a leading single
+    quote, the OWASP rule. Only for text columns: numbers are written as they are. A line break
+    inside the text becomes a space (a CR would otherwise end the row for some readers)."""
+    if text.lstrip(" ").startswith(FORMULA_TRIGGERS):
+        text = "'" + text
+    return text.replace("\r\n", " ").replace("\r", " ").replace("\n", " ")
+
+
+def _cell(v: Any, text: bool = False) -> str:
     if v is None:
         return ""
     if isinstance(v, bool):
         return "true" if v else "false"
+    if text:
+        return spreadsheet_text(str(v))
     if isinstance(v, float):
         return repr(round(v, 6)) if math.isfinite(v) else ""
-    s = str(v)
-    # a text cell a spreadsheet would run as a formula (a file named "=cmd().dxf") is quoted
-    if s[:1] in ("=", "+", "-", "@", "\t", "\r") and not _is_number(s):
-        return "'" + s
-    return s
-
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
+    return str(v)
 
 
 def index_row(r: PartResult, files: tuple[str, str] | None) -> dict[str, str]:
@@ -273,7 +283,7 @@ def index_row(r: PartResult, files: tuple[str, str] | None) -> dict[str, str]:
     }
     row.update({k: s.get(k) for k in _SUMMARY_COLUMNS})
     row.update({f"{k}_ms": tm.get(k) for k in ("split", "plan", "simulate", "total")})
-    return {k: _cell(row.get(k)) for k in INDEX_COLUMNS}
+    return {k: _cell(row.get(k), k in TEXT_COLUMNS) for k in INDEX_COLUMNS}
 
 
 def index_csv(rows: list[dict[str, str]]) -> str:

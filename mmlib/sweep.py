@@ -4,7 +4,8 @@
 [--task-seconds S]`` writes ``DIR/results.csv`` (one row per run, :data:`RESULT_COLUMNS`),
 ``DIR/error_vs_speed.png`` (max error and cycle time against speed) and ``DIR/study.json`` (the
 resolved study and the run statistics). Failed runs (infeasible at that speed, field…) are rows
-with their status and message; the exit status is 0 once the study ran, 2 for bad input.
+with their status and message; the exit status is 0 once the study ran, 2 for bad input. Text cells
+(:data:`TEXT_COLUMNS`) are quoted against spreadsheet formulas like batch's index; numbers are not.
 
 Study file (TOML; every table optional; unknown keys are errors)::
 
@@ -61,6 +62,7 @@ from typing import Any
 
 import numpy as np
 
+from .batch import spreadsheet_text
 from .contour import Contour
 from .params import ASSETS_DIR, DEFAULT_ROBOT_FILE, RobotParams, load_robot
 from .pipeline import PLANNERS
@@ -97,6 +99,7 @@ RESULT_COLUMNS = (
     "compute_s",
 )  # fmt: skip
 TIMING_COLUMNS = ("compute_s",)
+TEXT_COLUMNS = ("planner", "split", "status", "message")  # the others: numbers or empty
 DEFAULT_CONTOUR = ASSETS_DIR / "contours" / "paper_fig2.csv"
 WARM_MODULES = ("mmlib.sweep", "mmlib.pipeline", "mmlib.knots", "mmlib.simulate")
 COST_PLAN_S = 0.05  # estimated compute: a plan, and simulating one second of motion
@@ -560,11 +563,13 @@ def make_tasks(study: Study, *, task_s: float, n_workers: int) -> list[Task]:
 
 
 # --- output --------------------------------------------------------------------------------------
-def _cell(v: Any) -> str:
+def _cell(v: Any, text: bool = False) -> str:
     if v is None:
         return ""
     if isinstance(v, bool):
         return "true" if v else "false"
+    if text:  # a cell a spreadsheet could run as a formula is quoted (OWASP); numbers never are
+        return spreadsheet_text(str(v))
     if isinstance(v, float):
         return repr(v)
     return str(v)
@@ -574,7 +579,7 @@ def results_csv(rows: list[dict[str, Any]]) -> str:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=RESULT_COLUMNS, lineterminator="\n")
     w.writeheader()
-    w.writerows({k: _cell(r.get(k)) for k in RESULT_COLUMNS} for r in rows)
+    w.writerows({k: _cell(r.get(k), k in TEXT_COLUMNS) for k in RESULT_COLUMNS} for r in rows)
     return buf.getvalue()
 
 

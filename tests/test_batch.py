@@ -147,10 +147,73 @@ def test_run_stats_overhead():
     assert s.overhead_per_task_s == pytest.approx(0.1)
 
 
-def test_index_text_cells_cannot_run_as_formulas():
-    from mmlib.batch import _cell
+# --- CSV injection: text cells a spreadsheet would run as formulas are quoted --------------------
+FORMULAS = ("=cmd|' /C calc'!A0", "+1+1", "-2+3", "@SUM(A1)", "\tx", "\r=1", " =1", "\uff1d1")
 
-    assert _cell("=cmd()|x") == "'=cmd()|x"
-    assert _cell("@SUM(A1)") == "'@SUM(A1)"
-    assert _cell("-1.5") == "-1.5" and _cell(-1.5) == "-1.5"
-    assert _cell("ok") == "ok"
+
+def _check_index_columns(rows: list[dict[str, str]]) -> None:
+    """Read the index column by column: text cells never start a formula; the other cells are
+    empty, a boolean or a number (a negative number stays a number, unquoted)."""
+    for col in batch.INDEX_COLUMNS:
+        for r in rows:
+            v = r[col]
+            if col in batch.TEXT_COLUMNS:
+                assert not v.lstrip(" ").startswith(batch.FORMULA_TRIGGERS), (col, v)
+            else:
+                assert v in ("", "true", "false") or np.isfinite(float(v)), (col, v)
+
+
+def test_text_cells_are_quoted_and_numbers_are_not():
+    s = batch.spreadsheet_text
+    for f in FORMULAS:
+        assert s(f) == "'" + f.replace("\r", " ")
+    assert s("two\r\nlines\n") == "two lines "  # a text cell is one line
+    assert s("-1.5") == "'-1.5"  # in a text column even a number-like name is text
+    assert s("ok") == "ok" and s("part 1.csv") == "part 1.csv" and s("") == ""
+    assert s("a=b") == "a=b" and s("'=x") == "'=x"  # only the first character counts
+    assert batch._cell(-1.5) == "-1.5" and batch._cell(-3) == "-3"  # numeric columns untouched
+    assert batch._cell(False, text=True) == "false"
+
+
+def test_index_row_quotes_text_and_keeps_negative_numbers():
+    summary = {"duration_s": -0.5, "v_const_m_s": -1e-7, "max_err_mm": 0.0, "planner": "=x()",
+               "split": True, "n_knots": -2, "timings_ms": {"split": -1.0}}  # fmt: skip
+    place = (-0.25, -1e-3)
+    rows = [
+        batch.PartResult(0, "0000-0123abcd", f, True, 3, 0.1, "-ok", f, place, summary, "", -0.0)
+        for f in FORMULAS
+    ]
+    text = batch.index_csv([batch.index_row(r, ("parts/a.csv", "parts/a.json")) for r in rows])
+    back = list(csv.DictReader(io.StringIO(text)))
+    assert len(back) == len(FORMULAS)
+    _check_index_columns(back)
+    for r, f in zip(back, FORMULAS, strict=True):
+        assert r["source"] == r["message"] == "'" + f.replace("\r", " ") and r["status"] == "'-ok"
+        assert r["planner"] == "'=x()" and r["split"] == "true"
+        assert float(r["place_x_mm"]) == -250.0 and float(r["place_y_mm"]) == -1.0
+        assert r["duration_s"] == "-0.5" and r["n_knots"] == "-2" and r["split_ms"] == "-1.0"
+        assert r["id"] == "0000-0123abcd" and r["traj_csv"] == "parts/a.csv"
+
+
+def test_batch_index_of_files_named_like_formulas(tmp_path):
+    src = tmp_path / "in"
+    src.mkdir()
+    part = "x_mm,y_mm\n900,0\n940,0\n940,40\n900,40\n900,0\n"
+    names = ["=HYPERLINK(x).csv", "+1.csv", "-2+3.csv", "@SUM(A1).csv", "\t=x.csv"]
+    for n in names:
+        (src / n).write_text(part)
+    (src / "=broken().csv").write_text("x,y\n1,2\n")  # an invalid row: name and message
+    out = tmp_path / "out"
+    rc = main(["batch", str(src), "--out", str(out), "--serial", "--quiet"])
+    assert rc == 1
+    rows = _index(out)
+    assert len(rows) == 6
+    _check_index_columns(rows)
+    by = {r["source"]: r for r in rows}
+    for n in names:
+        shown = batch._clean(n)  # a tab in a file name is shown as '?'
+        assert ("'" + shown if shown[0] in "=+-@" else shown) in by, (n, list(by))
+    bad = by["'=broken().csv"]
+    assert bad["status"] == "invalid" and "header" in bad["message"]
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert len(ok) == 5 and all(float(r["length_m"]) == pytest.approx(0.16) for r in ok)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import re
 from pathlib import Path
 
@@ -142,3 +143,43 @@ def test_bad_studies(tmp_path, capsys, text, expected):
 def test_missing_study_file(tmp_path, capsys):
     assert main(["sweep", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 2
     assert "no such study file" in capsys.readouterr().err
+
+
+# --- CSV injection: text cells a spreadsheet would run as formulas are quoted --------------------
+def _check_result_columns(rows: list[dict[str, str]]) -> None:
+    """Column by column: text cells never start a formula; the others are numbers or empty."""
+    from mmlib.batch import FORMULA_TRIGGERS
+
+    for col in sweep.RESULT_COLUMNS:
+        for r in rows:
+            v = r[col]
+            if col in sweep.TEXT_COLUMNS:
+                assert not v.lstrip(" ").startswith(FORMULA_TRIGGERS), (col, v)
+            else:
+                assert v == "" or math.isfinite(float(v)), (col, v)
+
+
+def test_results_csv_quotes_text_and_keeps_negative_numbers():
+    row = {k: None for k in sweep.RESULT_COLUMNS}
+    row.update(run=0, case=0, draw=0, planner="paper", split="spline", speed_m_s=0.53,
+               mismatch_D=-0.1, mismatch_galvo=-0.05, D11_factor=0.9, galvo_gain_factor=0.95,
+               status="error", message="=HYPERLINK(\"http://x\")", duration_s=-1e-9,
+               compute_s=0.1)  # fmt: skip
+    odd = dict(row, planner="@SUM(A1)", split="-2+3", status="+1", message="\t=1\r\nx")
+    back = list(csv.DictReader(io.StringIO(sweep.results_csv([row, odd]))))
+    _check_result_columns(back)
+    assert back[0]["message"] == '\'=HYPERLINK("http://x")' and back[0]["planner"] == "paper"
+    assert back[0]["mismatch_D"] == "-0.1" and float(back[0]["duration_s"]) == -1e-9
+    assert [back[1][k] for k in ("planner", "split", "status", "message")] == [
+        "'@SUM(A1)", "'-2+3", "'+1", "'\t=1 x",
+    ]  # fmt: skip
+
+
+def test_negative_mismatch_stays_a_number_in_results(tmp_path):
+    study = _study(tmp_path, "[grid]\nmismatch = [-0.1]\n[base]\nspeed_m_s = 0.53\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "--out", str(out), "--serial", "--quiet", "--no-plot"]) == 0
+    rows = _rows(out)
+    _check_result_columns(rows)
+    assert rows[0]["mismatch_D"] == "-0.1" and float(rows[0]["D11_factor"]) == pytest.approx(0.9)
+    assert rows[0]["status"] == "ok" and rows[0]["message"] == ""
