@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,11 +19,26 @@ ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ROBOT_FILE = ASSETS_DIR / "robots" / "macro_micro.toml"
 
 
-def _pair(v: object) -> tuple[float, float]:
-    a = [float(x) for x in v]  # type: ignore[union-attr]
-    if len(a) != 2:
-        raise ValueError(f"expected two values, got {len(a)}")
-    return (a[0], a[1])
+MAX_MACRO_PERIOD_S = 1.0  # a servo period longer than this is a units slip (ms given as s)
+MAX_OVERSAMPLE = 1000  # micro periods per macro period
+MAX_LENGTH_M = 1e3  # a link or mirror distance longer than this is a units slip
+
+
+def _check_finite(params: object) -> None:
+    """Every number of a parameter dataclass (and of its pairs) is finite."""
+    for f in dataclasses.fields(params):  # type: ignore[arg-type]
+        v = getattr(params, f.name)
+        vals = v if isinstance(v, tuple) else (v,)
+        for x in vals:
+            if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(x):
+                what = "finite numbers" if isinstance(v, tuple) else "a finite number"
+                raise ValueError(f"{f.name} must be {what}, got {short_value(v)}")
+
+
+def short_value(v: object, limit: int = 60) -> str:
+    """A value as the user wrote it (dates as dates), cut to ``limit`` characters."""
+    text = repr(v) if isinstance(v, str | int | float | list | tuple | dict) else str(v)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 @dataclass(frozen=True)
@@ -43,18 +59,25 @@ class MacroParams:
     elbow: int = 1
 
     def __post_init__(self) -> None:
+        _check_finite(self)
         if not (self.l1_m > 0 and self.l2_m > 0):
             raise ValueError("link lengths must be positive")
+        if max(self.l1_m, self.l2_m) > MAX_LENGTH_M:
+            raise ValueError(f"link lengths over {MAX_LENGTH_M:g} m: check the units (metres)")
         if not (self.D11_kgm2 > 0 and self.D22_kgm2 > 0):
             raise ValueError("D11 and D22 must be positive")
-        if self.D12_kgm2**2 >= self.D11_kgm2 * self.D22_kgm2:
+        if self.D12_kgm2 * self.D12_kgm2 >= self.D11_kgm2 * self.D22_kgm2:
             raise ValueError("inertia matrix is not positive definite: D12^2 >= D11*D22")
         if min(self.tau_limit_Nm) <= 0:
             raise ValueError("torque limits must be positive")
         if not 0 < self.alpha <= 1:
             raise ValueError("alpha must lie in (0, 1]")
-        if self.period_s <= 0:
-            raise ValueError("macro period must be positive")
+        if min(self.kp) < 0 or min(self.kv) < 0:
+            raise ValueError("PD gains kp and kv must not be negative")
+        if not 0 < self.period_s <= MAX_MACRO_PERIOD_S:
+            raise ValueError(f"macro period must lie in (0, {MAX_MACRO_PERIOD_S:g}] s")
+        if self.encoder_bits != int(self.encoder_bits) or not 1 <= self.encoder_bits <= 64:
+            raise ValueError("encoder_bits must be a whole number from 1 to 64")
         if self.elbow not in (-1, 1):
             raise ValueError("elbow must be +1 or -1")
 
@@ -83,10 +106,15 @@ class MicroParams:
     period_s: float = 0.0001
 
     def __post_init__(self) -> None:
+        _check_finite(self)
         if min(self.d1_m, self.d2_m) <= 0:
             raise ValueError("mirror distances must be positive")
+        if max(self.d1_m, self.d2_m) > MAX_LENGTH_M:
+            raise ValueError(f"mirror distances over {MAX_LENGTH_M:g} m: check the units (metres)")
         if min(self.inertia, self.damping, self.stiffness) <= 0:
             raise ValueError("galvo model coefficients must be positive")
+        if not (self.gain_deg_per_V > 0 and self.voltage_limit_V > 0):
+            raise ValueError("galvo gain and voltage limit must be positive")
         if not 0 < self.mirror_limit_deg < 22.5:
             raise ValueError("mirror limit must lie in (0, 22.5) degrees")
         if self.period_s <= 0:
@@ -124,6 +152,10 @@ class RobotParams:
 
     def __post_init__(self) -> None:
         n = self.macro.period_s / self.micro.period_s
+        if not n <= MAX_OVERSAMPLE + 0.5:
+            raise ValueError(
+                f"the micro period must be at least 1/{MAX_OVERSAMPLE} of the macro period"
+            )
         if abs(n - round(n)) > 1e-9 or round(n) < 1:
             raise ValueError("the macro period must be a whole multiple of the micro period")
 
@@ -139,19 +171,121 @@ class RobotParams:
         return RobotParams(mac, mic)
 
 
-def _coerce(cls: type, table: dict) -> object:
+_TABLES = {"macro": MacroParams, "micro": MicroParams}
+
+
+def _float(x: float) -> float:
+    """float(x), with a whole number too large for a float read as inf (refused as not finite)."""
+    try:
+        return float(x)
+    except OverflowError:
+        return math.inf
+
+
+def _coerce(cls: type, table: object, where: str) -> object:
+    """The dataclass from one TOML table, each value checked against the field's type."""
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} must be a table of values, got {short_value(table)}")
     kwargs = {}
     names = {f.name: f for f in dataclasses.fields(cls)}
     for k, v in table.items():
         if k not in names:
-            raise ValueError(f"unknown key {k!r} in [{cls.__name__}]")
+            raise ValueError(f"unknown key {k!r} in {where}: use {', '.join(names)}")
         default = names[k].default
-        if isinstance(default, int | float) and (
-            isinstance(v, bool) or not isinstance(v, int | float)
-        ):
-            raise ValueError(f"{k} in [{cls.__name__}] must be a number, got {v!r}")
-        kwargs[k] = _pair(v) if isinstance(v, list) else v
+        if isinstance(default, tuple):
+            ok = (
+                isinstance(v, list)
+                and len(v) == len(default)
+                and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+            )
+            if not ok:
+                example = ", ".join(f"{x:g}" for x in default)
+                raise ValueError(
+                    f"{k} in {where} must be {len(default)} numbers like [{example}], "
+                    f"got {short_value(v)}"
+                )
+            v = tuple(_float(x) for x in v)
+        elif isinstance(default, int) and not isinstance(default, bool):
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ValueError(f"{k} in {where} must be a whole number, got {short_value(v)}")
+        elif isinstance(default, float):
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ValueError(f"{k} in {where} must be a number, got {short_value(v)}")
+            v = _float(v)
+        vals = v if isinstance(v, tuple) else (v,)
+        if not all(isinstance(x, int) or math.isfinite(x) for x in vals):
+            raise ValueError(f"{k} in {where} must be a finite number, got {short_value(table[k])}")
+        if not all(abs(x) < 1e100 for x in vals):
+            raise ValueError(f"{k} in {where} is far too large: {short_value(table[k])}")
+        kwargs[k] = v
     return cls(**kwargs)
+
+
+# tomllib's reasons (Python 3.11–3.13) in the user's terms
+_TOML_REASONS = (
+    (("twice", "overwrite", "redefine", "duplicate", "immutable"), "a key or table is given twice"),
+    (("expected '=' after a key",), "a key has no '= value'"),
+    (("expected ']' at the end", "expected ']]' at the end"), "a [table] header is not closed"),
+    (("unclosed array",), "a list [ … ] is not closed"),
+    (("unclosed inline table",), "an inline table { … } is not closed"),
+    (
+        ("unterminated string", 'expected "\'"', "expected '\"'"),
+        "a string is not closed by its quote",
+    ),
+    (("expected newline or end of document",), "a line has more after its value"),
+    (("invalid value",), "a value is not a number, quoted text, true/false, a list or a table"),
+    (("date or datetime",), "a date or time is malformed"),
+    (("escape", "hex value", "unicode scalar", "unescaped"), "a string has a bad backslash escape"),
+    (
+        ("invalid statement", "invalid initial character", "invalid character", "illegal char"),
+        "a line is neither 'key = value' nor a [table] header",
+    ),
+)
+
+
+def toml_problem(e: Exception) -> str:
+    """Where and what, in plain words, from a TOMLDecodeError ("line 3, column 7: a list …")."""
+    import re
+
+    text = str(e)
+    m = re.search(r"\(at (line \d+, column \d+|end of document)\)", text)
+    where = "at the end of the file" if m and m.group(1) == "end of document" else ""
+    if m and not where:
+        where = m.group(1)
+    low = text.lower()
+    what = next((w for keys, w in _TOML_REASONS if any(k in low for k in keys)), "a syntax error")
+    if where == "at the end of the file":
+        what += " (the file may be cut short)"
+    return f"{where}: {what}" if where else what
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """A TOML file as a dict; ValueError "<what> <name> …" naming the problem in plain words."""
+    p = Path(path)
+    name = p.name
+    with open(p, "rb") as f:
+        data = f.read(MAX_TOML_BYTES + 1)
+    if len(data) > MAX_TOML_BYTES:
+        raise ValueError(f"{what} {name} is over the limit of {MAX_TOML_BYTES:,} bytes")
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise ValueError(f"{what} {name} is UTF-16 text: save it as UTF-8")
+    if b"\x00" in data:
+        raise ValueError(f"{what} {name} is binary data, not TOML text")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[: e.start].count(b"\n") + 1
+        raise ValueError(
+            f"{what} {name} is not UTF-8 text (line {line}, byte 0x{data[e.start]:02x}): "
+            "save it as UTF-8"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{what} {name} is not valid TOML: {toml_problem(e)}") from None
+
+
+MAX_TOML_BYTES = 1_000_000
 
 
 def load_robot(path: str | Path = DEFAULT_ROBOT_FILE) -> RobotParams:
@@ -160,15 +294,17 @@ def load_robot(path: str | Path = DEFAULT_ROBOT_FILE) -> RobotParams:
     A malformed file or a bad value raises ValueError naming the file and the problem.
     """
     name = Path(path).name
-    with open(path, "rb") as f:
-        try:
-            data = tomllib.load(f)
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise ValueError(f"robot file {name} is not valid TOML: {e}") from None
+    data = read_toml(path, "robot file")
+    unknown = sorted(set(data) - set(_TABLES))
+    if unknown:
+        raise ValueError(
+            f"robot file {name}: unknown table or key {unknown[0]!r} at the top level: "
+            "use [macro] and [micro]"
+        )
     try:
-        macro = _coerce(MacroParams, data.get("macro", {}))
-        micro = _coerce(MicroParams, data.get("micro", {}))
+        macro = _coerce(MacroParams, data.get("macro", {}), "[macro]")
+        micro = _coerce(MicroParams, data.get("micro", {}), "[micro]")
         return RobotParams(macro, micro)  # type: ignore[arg-type]
-    except (TypeError, ValueError, AttributeError) as e:
+    except (TypeError, ValueError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise ValueError(f"robot file {name}: {msg}") from None

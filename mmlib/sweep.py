@@ -54,7 +54,6 @@ import itertools
 import json
 import math
 import time
-import tomllib
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -64,7 +63,7 @@ import numpy as np
 
 from .batch import spreadsheet_text
 from .contour import Contour
-from .params import ASSETS_DIR, DEFAULT_ROBOT_FILE, RobotParams, load_robot
+from .params import ASSETS_DIR, DEFAULT_ROBOT_FILE, RobotParams, load_robot, read_toml, short_value
 from .pipeline import PLANNERS
 
 SPLITS = ("spline", "none", "lowpass")
@@ -354,11 +353,12 @@ def load_study(path: str | Path) -> Study:
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"no such study file: {p}")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"malformed study TOML {p.name}: {str(e).splitlines()[0]}") from None
+    data = read_toml(p, "study file")  # "study file s.toml is not valid TOML: line 2, …"
     data = _check_keys(data, TOP_KEYS, "the top level")
+    for key in ("name", "contour", "robot"):
+        if key in data and not (isinstance(data[key], str) and data[key].strip()):
+            what = "a label" if key == "name" else f"the path of a {key} file"
+            raise _err(f"{key} must be {what} in quotes, got {short_value(data[key])}")
     base_t = _check_keys(data.get("base", {}), (*AXES, "micro_mode"), "[base]")
     grid_t = _check_keys(data.get("grid", {}), AXES, "[grid]")
     mc_t = _check_keys(data.get("montecarlo", {}), MC_KEYS, "[montecarlo]")

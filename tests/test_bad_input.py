@@ -19,6 +19,8 @@ from mmlib.params import DEFAULT_ROBOT_FILE
 GOOD = "x_mm,y_mm\n750,-200\n1000,-200\n1000,50\n780,-20\n"  # the reference contour
 SVG_NS = "xmlns='http://www.w3.org/2000/svg'"
 DXF_HEAD = "0\nSECTION\n2\nENTITIES\n"
+ASSETS = DEFAULT_ROBOT_FILE.parent.parent / "contours"
+BAD_SVG = f"<svg {SVG_NS}>\n<path d='M 0 0 L nan 0'/>\n</svg>\n"
 
 
 def _w(d: Path, name: str, data: str | bytes) -> str:
@@ -59,6 +61,32 @@ def _robot(d: Path, old: str, new: str) -> str:
 
 def _run(d: Path, name: str, data: str | bytes, *extra: str) -> list[str]:
     return ["run", _w(d, name, data), *extra]
+
+
+def _half(name: str) -> bytes:
+    """The first half of an example drawing: a file cut short in transfer."""
+    data = (ASSETS / name).read_bytes()
+    return data[: len(data) // 2]
+
+
+def _dxf(body: str) -> str:
+    return DXF_HEAD + body + "0\nENDSEC\n0\nEOF\n"
+
+
+def _svg(body: str) -> str:
+    return f"<svg {SVG_NS}>\n{body}\n</svg>\n"
+
+
+def _knots(d: Path, data: str | bytes) -> list[str]:
+    return _run(d, "kc.csv", GOOD, "--knots", _w(d, "kk.csv", data))
+
+
+def _robot_file(d: Path, data: str | bytes) -> list[str]:
+    return _run(d, "rc.csv", GOOD, "--robot", _w(d, "rr.toml", data))
+
+
+def _sweep(d: Path, data: str | bytes) -> list[str]:
+    return ["sweep", _w(d, "st.toml", data), "--out", str(d / "o")]
 
 
 Builder = Callable[[Path], list[str]]
@@ -395,12 +423,12 @@ CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
     (
         "sweep not TOML",
         lambda d: ["sweep", _w(d, "s.toml", "[grid\n"), "--out", str(d / "o")],
-        ("malformed study toml",),
+        ("study file s.toml", "not valid toml"),
     ),
     (
         "sweep binary",
         lambda d: ["sweep", _w(d, "s.toml", bytes(range(256))), "--out", str(d / "o")],
-        ("malformed study toml",),
+        ("study file s.toml", "binary"),
     ),
     (
         "sweep unknown key",
@@ -446,6 +474,121 @@ CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
         "sweep --out is a file",
         lambda d: ["sweep", _w(d, "s.toml", "name = 'x'\n"), "--out", _w(d, "f.txt", "x")],
         ("--out", "not a folder"),
+    ),
+    # robot TOML
+    ("robot UTF-16", lambda d: _robot_file(d, "[macro]\n".encode("utf-16")), ("rr.toml", "utf-16")),
+    (
+        "robot latin-1",
+        lambda d: _robot_file(d, "# caf\xe9\n[macro]\n".encode("latin-1")),
+        ("robot file rr.toml", "not utf-8", "line 1"),
+    ),
+    ("robot binary", lambda d: _robot_file(d, bytes(range(256))), ("robot file rr.toml", "binary")),
+    (
+        "robot cut short",
+        lambda d: _robot_file(d, "[macro]\nkp = [8863.2, 1303.2\n"),
+        ("robot file rr.toml", "not valid toml", "list", "not closed", "cut short"),
+    ),
+    (
+        "robot bare word",
+        lambda d: _robot_file(d, "[macro]\nl1_m = long\n"),
+        ("robot file rr.toml", "line 2, column 8", "not a number, quoted text"),
+    ),
+    (
+        "robot key given twice",
+        lambda d: _robot_file(d, "[macro]\nl1_m = 0.7\nl1_m = 0.7\n"),
+        ("line 3", "given twice"),
+    ),
+    (
+        "robot table is a number",
+        lambda d: _robot_file(d, "macro = 5\n"),
+        ("robot file rr.toml", "[macro] must be a table", "got 5"),
+    ),
+    (
+        "robot pair of words",
+        lambda d: _robot_file(d, "[macro]\ntau_limit_Nm = ['a', 'b']\n"),
+        ("tau_limit_nm in [macro]", "2 numbers like [200, 60]", "['a', 'b']"),
+    ),
+    (
+        "robot pair is one number",
+        lambda d: _robot_file(d, "[macro]\nkp = 5\n"),
+        ("kp in [macro]", "2 numbers", "got 5"),
+    ),
+    (
+        "robot NaN in a pair",
+        lambda d: _robot_file(d, "[macro]\ntau_limit_Nm = [nan, 60]\n"),
+        ("tau_limit_nm in [macro]", "finite", "[nan, 60]"),
+    ),
+    (
+        "robot period inf",
+        lambda d: _robot_file(d, "[macro]\nperiod_s = inf\n"),
+        ("period_s in [macro]", "finite", "inf"),
+    ),
+    (
+        "robot period huge",
+        lambda d: _robot_file(d, "[macro]\nperiod_s = 1e300\n"),
+        ("period_s in [macro]", "far too large"),
+    ),
+    (
+        "robot period in ms",
+        lambda d: _robot_file(d, "[macro]\nperiod_s = 10\n[micro]\nperiod_s = 1\n"),
+        ("macro period must lie in (0, 1] s",),
+    ),
+    (
+        "robot micro period tiny",
+        lambda d: _robot_file(d, "[micro]\nperiod_s = 1e-300\n"),
+        ("micro period must be at least 1/1000",),
+    ),
+    (
+        "robot whole number expected",
+        lambda d: _robot_file(d, "[macro]\nencoder_bits = 2.5\n"),
+        ("encoder_bits in [macro]", "whole number", "2.5"),
+    ),
+    (
+        "robot huge whole number",
+        lambda d: _robot_file(d, "[macro]\nencoder_bits = " + "9" * 500 + "\n"),
+        ("encoder_bits in [macro]", "far too large"),
+    ),
+    (
+        "robot galvo gain 0",
+        lambda d: _robot_file(d, "[micro]\ngain_deg_per_V = 0\n"),
+        ("galvo gain", "positive"),
+    ),
+    (
+        "robot link length huge",
+        lambda d: _robot_file(d, "[macro]\nl1_m = 1e20\n"),
+        ("link lengths over 1000 m", "units"),
+    ),
+    (
+        "robot date instead of a number",
+        lambda d: _robot_file(d, "[macro]\nl1_m = 1979-05-27\n"),
+        ("l1_m in [macro]", "must be a number", "1979-05-27"),
+    ),
+    (
+        "robot unknown table",
+        lambda d: _robot_file(d, "[macr]\nl1_m = 0.7\n"),
+        ("unknown table or key 'macr'", "[macro] and [micro]"),
+    ),
+    # study TOML
+    ("study UTF-16", lambda d: _sweep(d, "name = 'x'\n".encode("utf-16")), ("st.toml", "utf-16")),
+    (
+        "study latin-1",
+        lambda d: _sweep(d, "name = 'caf\xe9'\n".encode("latin-1")),
+        ("study file st.toml", "not utf-8", "line 1"),
+    ),
+    (
+        "study cut short",
+        lambda d: _sweep(d, "[grid]\nspeed_m_s = [0.2, "),
+        ("study file st.toml", "not valid toml", "cut short"),
+    ),
+    (
+        "study contour is a number",
+        lambda d: _sweep(d, "contour = 5\n"),
+        ("contour must be the path of a contour file", "got 5"),
+    ),
+    (
+        "study robot is a list",
+        lambda d: _sweep(d, "robot = ['a.toml']\n"),
+        ("robot must be the path of a robot file", "['a.toml']"),
     ),
 ]
 

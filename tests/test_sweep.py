@@ -118,7 +118,7 @@ def test_lowpass_case_runs():
 @pytest.mark.parametrize(
     ("text", "expected"),
     [
-        ("[grid\nspeed_m_s = [0.2]", "malformed study TOML"),
+        ("[grid\nspeed_m_s = [0.2]", "study file study.toml is not valid TOML: line 1"),
         ("[grid]\nsped_m_s = [0.2]", "unknown key 'sped_m_s' in [grid]"),
         ("[gird]\nspeed_m_s = [0.2]", "unknown key 'gird' in the top level"),
         ("[grid]\nplanner = ['fast']", "planner in [grid] must be one of paper, optimal"),
