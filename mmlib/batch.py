@@ -151,9 +151,10 @@ def collect_parts(source: str | Path, *, as_is: bool = False, robot: RobotParams
         try:
             items = _file_contours(f, as_is, robot)
         except ContourError as e:
+            msg = str(e) if str(e).startswith(f.name) else f"{f.name}: {e}"  # named once
             if not src.is_dir():
-                raise ValueError(f"{f.name}: {e}") from None
-            parts.append(Part(len(parts), part_id(len(parts), None), _clean(f.name), error=str(e)))
+                raise ValueError(msg) from None
+            parts.append(Part(len(parts), part_id(len(parts), None), _clean(f.name), error=msg))
             continue
         for label, c, at in items:
             i = len(parts)

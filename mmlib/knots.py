@@ -45,6 +45,11 @@ D_MIN_M = 2e-3  # smallest corner window half-width
 CHECK_STEP_M = 5e-4  # sampling step of the final check
 CHECK_ROUNDS = 12
 _HEADERS = {("s_m",): None, ("x_mm", "y_mm"): 1e-3, ("x_m", "y_m"): 1.0}
+MAX_ABS_M = 1e3  # a knot (arc length or point) farther than this is a units mistake
+
+
+def _unit(header: tuple[str, ...]) -> float:
+    return _HEADERS[header] or 1.0
 
 
 class KnotError(ValueError):
@@ -278,6 +283,8 @@ def validate_knots(s, contour: Contour) -> np.ndarray:
 def _read_bytes(source) -> bytes:
     if isinstance(source, str | Path):
         p = Path(source)
+        if p.is_dir():
+            raise KnotError(f"knots file not found: {p} is a folder; give a CSV file")
         if not p.is_file():
             raise KnotError(f"knots file not found: {p}")
         if p.stat().st_size > 20_000_000:
@@ -288,13 +295,26 @@ def _read_bytes(source) -> bytes:
     raise KnotError(f"cannot read knots from a {type(source).__name__}: give a path or bytes")
 
 
+def _shown(cell: str, limit: int = 40) -> str:
+    """A cell of the user's file as shown in a message: quoted, cut to ``limit`` characters."""
+    return repr(cell if len(cell) <= limit else cell[: limit - 1] + "…")
+
+
 def _parse_table(data: bytes) -> tuple[tuple[str, ...], list[tuple[int, list[float]]]]:
+    from .contour_io import looks_like_utf16
+
+    if looks_like_utf16(data):
+        raise KnotError("knots file is UTF-16 text, not UTF-8: save it as UTF-8 text")
     if b"\x00" in data:
         raise KnotError("knots file is binary data, not CSV text")
     try:
         text = data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise KnotError("knots file is not UTF-8 text") from None
+    except UnicodeDecodeError as e:
+        line = data[: e.start].count(b"\n") + 1
+        raise KnotError(
+            f"knots file is not UTF-8 text (line {line}, byte 0x{data[e.start]:02x}): "
+            "save it as UTF-8 text"
+        ) from None
     accepted = " or ".join(repr(",".join(h)) for h in _HEADERS)
     header: tuple[str, ...] | None = None
     delim = ","
@@ -311,7 +331,7 @@ def _parse_table(data: bytes) -> tuple[tuple[str, ...], list[tuple[int, list[flo
         if header is None:
             key = tuple(c.lower() for c in cells)
             if key not in _HEADERS:
-                raise KnotError(f"knots header {line[:60]!r} is not accepted: use {accepted}")
+                raise KnotError(f"knots header {_shown(line, 60)} is not accepted: use {accepted}")
             header = key
             continue
         if len(cells) != len(header):
@@ -323,9 +343,16 @@ def _parse_table(data: bytes) -> tuple[tuple[str, ...], list[tuple[int, list[flo
             try:
                 v = float(c)
             except ValueError:
-                raise KnotError(f"knots line {lineno}: {c[:40]!r} is not a number") from None
+                hint = " (its minus sign is the typographic '−': use '-')" if "\u2212" in c else ""
+                raise KnotError(f"knots line {lineno}: {_shown(c)} is not a number{hint}") from None
             if not math.isfinite(v):
-                raise KnotError(f"knots line {lineno}: {c} is not a finite number")
+                raise KnotError(f"knots line {lineno}: {_shown(c)[1:-1]} is not a finite number")
+            if abs(v) * _unit(header) > MAX_ABS_M:
+                unit = "m" if header == ("s_m",) else header[0][2:]
+                raise KnotError(
+                    f"knots line {lineno}: {_shown(c)[1:-1]} {unit} is over {MAX_ABS_M:g} m: "
+                    "check the units in the header"
+                )
             vals.append(v)
         rows.append((lineno, vals))
         if len(rows) > 100_000:
@@ -343,6 +370,16 @@ def load_knots(
     """Knot arc lengths from CSV: a column ``s_m``, or points ``x_mm,y_mm`` / ``x_m,y_m`` that snap
     to the contour (within ``snap_tol_m``). Knots must be listed in order along the contour; the
     ends are added when missing. Raises :class:`KnotError` naming the row and line at fault."""
+    try:
+        return _load_knots(source, contour, snap_tol_m)
+    except KnotError as e:
+        name = Path(source).name if isinstance(source, str | Path) else ""
+        if not name or str(e).startswith(name) or str(e).startswith("knots file not found"):
+            raise
+        raise KnotError(f"{name}: {e}") from None
+
+
+def _load_knots(source, contour: Contour, snap_tol_m: float) -> np.ndarray:
     header, rows = _parse_table(_read_bytes(source))
     L = contour.length
     lines = [ln for ln, _ in rows]

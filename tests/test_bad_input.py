@@ -183,7 +183,7 @@ CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
     ("oversized file", lambda d: ["run", _big(d)], ("over the limit of 20,000,000 bytes",)),
     ("too many points", lambda d: ["run", _many_points(d)], ("more than 200,000 points",)),
     ("missing file", lambda d: ["run", str(d / "missing.csv")], ("not found",)),
-    ("a folder", lambda d: ["run", str(d)], ("not a file",)),
+    ("a folder", lambda d: ["run", str(d)], ("is a folder", "not a contour file")),
     ("unknown file type", lambda d: _run(d, "c.txt", GOOD), ("unknown contour file type", ".csv")),
     # --- drawings ------------------------------------------------------------------------------
     (
@@ -475,6 +475,206 @@ CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
         lambda d: ["sweep", _w(d, "s.toml", "name = 'x'\n"), "--out", _w(d, "f.txt", "x")],
         ("--out", "not a folder"),
     ),
+    # --- malformed files named in the user's terms (no library text; issue: robustness gaps) ----
+    # contour CSV
+    (
+        "CSV UTF-16",
+        lambda d: _run(d, "u16.csv", "x_mm,y_mm\n800,0\n900,0\n".encode("utf-16")),
+        ("u16.csv", "utf-16", "save it as utf-8"),
+    ),
+    (
+        "CSV latin-1 names its line",
+        lambda d: _run(d, "l1.csv", "x_mm,y_mm\n800,0\n9\xe9,0\n".encode("latin-1")),
+        ("l1.csv", "not utf-8", "line 3", "0xe9"),
+    ),
+    (
+        "CSV number of 5000 digits is cut short in the message",
+        lambda d: _run(d, "dg.csv", "x_mm,y_mm\n800,0\n" + "9" * 5000 + ",0\n"),
+        ("dg.csv", "line 3", "finite", "…"),
+    ),
+    (
+        "CSV typographic minus",
+        lambda d: _run(d, "mi.csv", "x_mm,y_mm\n800,0\n900,\u22121\n"),
+        ("mi.csv", "line 3", "not a number", "use '-'"),
+    ),
+    (
+        "CSV decimal comma",
+        lambda d: _run(d, "dc.csv", "x_mm;y_mm\n800,5;0\n900;0\n"),
+        ("dc.csv", "line 2", "decimal comma"),
+    ),
+    # SVG
+    (
+        "SVG cut short",
+        lambda d: _run(d, "half.svg", _half("bracket.svg")),
+        ("half.svg", "not valid xml at line", "column"),
+    ),
+    (
+        "SVG garbage without NUL bytes",
+        lambda d: _run(d, "g.svg", bytes(range(1, 256)) * 3),
+        ("g.svg", "not valid xml", "does not start with an xml element"),
+    ),
+    (
+        "SVG UTF-16",
+        lambda d: _run(d, "u16.svg", _svg("<path d='M 0 0 L 9 0 L 9 9'/>").encode("utf-16")),
+        ("u16.svg", "utf-16"),
+    ),
+    (
+        "SVG latin-1",
+        lambda d: _run(d, "l1.svg", _svg("<title>caf\xe9</title>").encode("latin-1")),
+        ("l1.svg", "line 2", "not utf-8"),
+    ),
+    (
+        "SVG nested too deep",
+        lambda d: _run(d, "deep.svg", _svg("<g>" * 300 + "</g>" * 300)),
+        ("deep.svg", "nested more than 256 deep"),
+    ),
+    (
+        "SVG NaN in a path",
+        lambda d: _run(d, "nan.svg", _svg("<path d='M 0 0 L nan 0 L 10 10'/>")),
+        ("nan.svg", "<path> at line 2", "'nan 0 l 10 1'", "finite"),
+    ),
+    (
+        "SVG huge number in a path",
+        lambda d: _run(d, "big.svg", _svg("<path d='M 0 0 L 1e308 0 L 10 10'/>")),
+        ("big.svg", "<path> at line 2", "1e308", "far larger than any drawing"),
+    ),
+    (
+        "SVG path cut inside a command",
+        lambda d: _run(d, "cut.svg", _svg("<path d='M 0 0 L 10 0 C 1 2 3'/>")),
+        ("cut.svg", "<path> at line 2", "'c'", "3 numbers"),
+    ),
+    (
+        "SVG path without a move",
+        lambda d: _run(d, "z.svg", _svg("<path d='Z'/>")),
+        ("z.svg", "must start with a move"),
+    ),
+    (
+        "SVG circle without r",
+        lambda d: _run(d, "c.svg", _svg("<circle cx='5' cy='5'/>")),
+        ("c.svg", "<circle> at line 2", "no r"),
+    ),
+    (
+        "SVG rect with units",
+        lambda d: _run(d, "r.svg", _svg("<rect x='0' y='0' width='5mm' height='5'/>")),
+        ("r.svg", "<rect>", "width is '5mm'", "units are not accepted"),
+    ),
+    (
+        "SVG polyline with an odd count",
+        lambda d: _run(d, "p.svg", _svg("<polyline points='0,0 5,5 9'/>")),
+        ("p.svg", "<polyline>", "5 numbers", "pairs"),
+    ),
+    (
+        "SVG bad transform",
+        lambda d: _run(d, "t.svg", _svg("<path transform='matrix(1,2)' d='M 0 0 L 9 0 L 9 9'/>")),
+        ("t.svg", "matrix(…) has 2 numbers, expected 6"),
+    ),
+    (
+        "SVG XML with no paths",
+        lambda d: _run(d, "e.svg", _svg("<g><desc>only a description</desc></g>")),
+        ("e.svg", "no lines, arcs or curves"),
+    ),
+    # DXF
+    (
+        "DXF cut short",
+        lambda d: _run(d, "half.dxf", _half("plate.dxf")),
+        ("half.dxf", "entities section is not closed", "cut short"),
+    ),
+    (
+        "DXF odd number of lines",
+        lambda d: _run(d, "odd.dxf", DXF_HEAD + "0\nLINE\n10\n"),
+        ("odd.dxf", "odd number of lines (7)", "pairs"),
+    ),
+    (
+        "DXF group code not a number",
+        lambda d: _run(d, "gc.dxf", DXF_HEAD + "abc\nLINE\n10\n0\n0\nENDSEC\n"),
+        ("gc.dxf", "line 5", "group code 'abc'"),
+    ),
+    (
+        "DXF NaN coordinate",
+        lambda d: _run(d, "nan.dxf", _dxf("0\nLINE\n10\nnan\n20\n0\n11\n9\n21\n0\n")),
+        ("nan.dxf", "line 8", "line x (group 10)", "finite"),
+    ),
+    (
+        "DXF huge coordinate",
+        lambda d: _run(d, "big.dxf", _dxf("0\nLINE\n10\n1e308\n20\n0\n11\n9\n21\n0\n")),
+        ("big.dxf", "line 8", "far larger than any drawing"),
+    ),
+    (
+        "DXF circle without a radius",
+        lambda d: _run(d, "c.dxf", _dxf("0\nCIRCLE\n10\n0\n20\n0\n")),
+        ("c.dxf", "circle at line 6", "no radius (group 40)"),
+    ),
+    (
+        "DXF arc angle not a number",
+        lambda d: _run(d, "a.dxf", _dxf("0\nARC\n10\n0\n20\n0\n40\n5\n50\nabc\n51\n9\n")),
+        ("a.dxf", "line 14", "start angle", "'abc', not a number"),
+    ),
+    (
+        "DXF polyline x without y",
+        lambda d: _run(d, "lw.dxf", _dxf("0\nLWPOLYLINE\n90\n2\n10\n0\n20\n0\n10\n5\n")),
+        ("lw.dxf", "lwpolyline at line 6", "2 x values but 1 y values"),
+    ),
+    (
+        "DXF spline with fit points only",
+        lambda d: _run(d, "sp.dxf", _dxf("0\nSPLINE\n71\n3\n11\n0\n21\n0\n11\n1\n21\n1\n")),
+        ("sp.dxf", "spline at line 6", "control points"),
+    ),
+    (
+        "DXF bulge of a degenerate arc",
+        lambda d: _run(
+            d,
+            "bu.dxf",
+            _dxf("0\nLWPOLYLINE\n90\n2\n70\n0\n10\n0\n20\n0\n42\n1e300\n10\n5\n20\n0\n"),
+        ),
+        ("bu.dxf", "arc of radius", "point limit"),
+    ),
+    (
+        "DXF $INSUNITS not a number",
+        lambda d: _run(
+            d,
+            "un.dxf",
+            "0\nSECTION\n2\nHEADER\n9\n$INSUNITS\n70\nmm\n0\nENDSEC\n"
+            + _dxf("0\nLINE\n10\n0\n20\n0\n11\n9\n21\n0\n"),
+        ),
+        ("un.dxf", "$insunits is 'mm'", "unit code"),
+    ),
+    (
+        "DXF with no entities",
+        lambda d: _run(d, "ne.dxf", _dxf("")),
+        ("ne.dxf", "no lines, arcs or curves"),
+    ),
+    (
+        "DXF insert of a missing block (no library log on stderr)",
+        lambda d: _run(d, "in.dxf", _dxf("0\nINSERT\n2\nNOPE\n10\n0\n20\n0\n")),
+        ("in.dxf", "no lines, arcs or curves"),
+    ),
+    (
+        "DXF UTF-16",
+        lambda d: _run(d, "u16.dxf", _dxf("0\nLINE\n10\n0\n20\n0\n").encode("utf-16")),
+        ("u16.dxf", "utf-16"),
+    ),
+    # knots files
+    ("knots UTF-16", lambda d: _knots(d, "s_m\n0\n".encode("utf-16")), ("kk.csv", "utf-16")),
+    (
+        "knots latin-1",
+        lambda d: _knots(d, "s_m\n0\n0.1\xe9\n".encode("latin-1")),
+        ("kk.csv", "not utf-8", "line 3"),
+    ),
+    (
+        "knots huge point (no numpy warnings)",
+        lambda d: _knots(d, "x_m,y_m\n1e308,1e308\n"),
+        ("kk.csv", "line 2", "over 1000 m", "units"),
+    ),
+    (
+        "knots value of 5000 digits",
+        lambda d: _knots(d, "s_m\n" + "9" * 5000 + "\n"),
+        ("kk.csv", "line 2", "finite", "…"),
+    ),
+    (
+        "knots file is a folder",
+        lambda d: _run(d, "kf.csv", GOOD, "--knots", str(d)),
+        ("is a folder",),
+    ),
     # robot TOML
     ("robot UTF-16", lambda d: _robot_file(d, "[macro]\n".encode("utf-16")), ("rr.toml", "utf-16")),
     (
@@ -590,6 +790,16 @@ CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
         lambda d: _sweep(d, "robot = ['a.toml']\n"),
         ("robot must be the path of a robot file", "['a.toml']"),
     ),
+    (
+        "study contour file malformed",
+        lambda d: _sweep(d, "contour = 'bad.svg'\n" if _w(d, "bad.svg", BAD_SVG) else ""),
+        ("bad.svg", "<path> at line 2", "finite"),
+    ),
+    (
+        "batch file named in the message",
+        lambda d: ["batch", _w(d, "nan.dxf", _dxf("0\nLINE\n10\nnan\n")), "--out", str(d / "o")],
+        ("nan.dxf: malformed dxf", "line 8"),
+    ),
 ]
 
 
@@ -606,6 +816,7 @@ def test_bad_input_exit_2_one_named_line(builder, words, tmp_path, capsys):
     assert len(lines) == 1, err
     assert "Traceback" not in err
     assert lines[0].startswith("mmlib: error: ")
+    assert len(lines[0]) < 400, lines[0]  # a sentence, not a dump of the input
     for w in words:
         assert w.lower() in lines[0].lower(), (w, lines[0])
     new = set(tmp_path.rglob("*")) - before

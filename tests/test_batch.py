@@ -109,7 +109,7 @@ def test_folder_with_a_bad_file(tmp_path):
     rows = _index(out)
     assert rc == 1 and [r["source"] for r in rows] == ["a.csv", "b.csv"]
     assert rows[0]["status"] == "ok" and rows[0]["place_x_mm"] == ""  # CSV: base frame
-    assert rows[1]["status"] == "invalid" and "header" in rows[1]["message"]
+    assert rows[1]["status"] == "invalid" and rows[1]["message"].startswith("b.csv: CSV header")
 
 
 @pytest.mark.parametrize(
@@ -118,7 +118,10 @@ def test_folder_with_a_bad_file(tmp_path):
         (lambda d: d / "missing.dxf", "no such file or folder"),
         (lambda d: (d / "part.stl").write_text("solid") and d / "part.stl", "unknown file type"),
         (lambda d: (d / "empty").mkdir() or d / "empty", "holds no .csv, .svg or .dxf"),
-        (lambda d: (d / "bad.dxf").write_text("0\nSECTION\n") and d / "bad.dxf", "bad.dxf:"),
+        (
+            lambda d: (d / "bad.dxf").write_text("0\nSECTION\n") and d / "bad.dxf",
+            "bad.dxf: malformed DXF: it has no ENTITIES section",
+        ),
     ],
 )
 def test_bad_input(tmp_path, capsys, make, expected):
@@ -214,6 +217,6 @@ def test_batch_index_of_files_named_like_formulas(tmp_path):
         shown = batch._clean(n)  # a tab in a file name is shown as '?'
         assert ("'" + shown if shown[0] in "=+-@" else shown) in by, (n, list(by))
     bad = by["'=broken().csv"]
-    assert bad["status"] == "invalid" and "header" in bad["message"]
+    assert bad["status"] == "invalid" and bad["message"].startswith("'=broken().csv: CSV header")
     ok = [r for r in rows if r["status"] == "ok"]
     assert len(ok) == 5 and all(float(r["length_m"]) == pytest.approx(0.16) for r in ok)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
 from pathlib import Path
@@ -273,7 +274,10 @@ def test_branching_drawing_is_split_and_said_so():
 @pytest.mark.parametrize(
     ("data", "expected"),
     [
-        (b"<svg xmlns='http://www.w3.org/2000/svg'><path d='M 0 0 L 1 1'", "malformed SVG (not"),
+        (
+            b"<svg xmlns='http://www.w3.org/2000/svg'><path d='M 0 0 L 1 1'",
+            "not valid XML at line 1",
+        ),
         (b"<html><body/></html>", "root element is <html>, not <svg>"),
         (b"<svg xmlns='http://www.w3.org/2000/svg'></svg>", "holds no lines, arcs or curves"),
         (
@@ -441,3 +445,136 @@ def test_random_svg_polylines_load_or_raise_contour_error(pts, close):
 def test_text_stream_is_not_a_source():
     with pytest.raises(ContourError, match="give a path or bytes"):
         load_contour(io.BytesIO(b"x_m,y_m\n0,0\n1,0\n"))  # type: ignore[arg-type]
+
+
+# --- malformed files: the problem in the user's terms, never the library's text ----------------
+SVG_NS = "xmlns='http://www.w3.org/2000/svg'"
+# phrases of numpy, lxml, trimesh, svg.path and Python that used to reach the user
+LIBRARY_TEXT = (
+    "could not convert", "out of bounds", "reshape", "np.str_", "<string>", "invalid path element",
+    "cannot convert float", "division by zero", "assertionerror", "codec", "concatenat",
+    "invalid literal", "dimension", "object has no attribute", "traceback", "keyerror",
+    "unmatched data",
+)  # fmt: skip
+
+
+def _svg(body: str) -> bytes:
+    return f"<svg {SVG_NS}>\n{body}\n</svg>\n".encode()
+
+
+def _dxf(body: str) -> bytes:
+    return ("0\nSECTION\n2\nENTITIES\n" + body + "0\nENDSEC\n0\nEOF\n").encode()
+
+
+MALFORMED = [
+    (_svg("<path d='M 0 0 L nan 0 L 10 10'/>"), "svg", ("<path> at line 2", "finite")),
+    (_svg("<path d='M 0 0 L 1e308 0 L 10 10'/>"), "svg", ("1e308", "far larger")),
+    (_svg("<path d='M 0 0 A 1e-300 1e-300 0 0 1 1e-300 0'/>"), "svg", ("1e-300", "too small")),
+    (_svg("<path d='M 0 0 L 10 0 C 1 2 3'/>"), "svg", ("'C' command", "cut short")),
+    (_svg("<path d='M 0 0 A 5 5 0 2 1 9 9'/>"), "svg", ("arc flag", "not 0 or 1")),
+    (_svg("<path d='1 2 3 4'/>"), "svg", ("starts with '1 2 3 4'", "move")),
+    (_svg("<path d='Z'/>"), "svg", ("must start with a move",)),
+    (_svg("<circle cx='5' cy='5' r='nan'/>"), "svg", ("<circle>", "r is 'nan'", "finite")),
+    (_svg("<circle cx='5' cy='5'/>"), "svg", ("<circle>", "no r")),
+    (_svg("<rect x='a' y='0' width='5' height='5'/>"), "svg", ("<rect>", "x is 'a'")),
+    (_svg("<line x1='0' y1='0' x2='3px' y2='0'/>"), "svg", ("x2 is '3px'", "units")),
+    (_svg("<polyline points='0,0 a,b 5,5'/>"), "svg", ("<polyline>", "'a', not a number")),
+    (_svg("<polygon points='0,0 5'/>"), "svg", ("<polygon>", "3 numbers", "pairs")),
+    (_svg("<path transform='rotate(abc)' d='M 0 0 L 9 0'/>"), "svg", ("rotate(…)", "'abc'")),
+    (_svg("<path transform='scale(nan)' d='M 0 0 L 9 0'/>"), "svg", ("scale(…)", "finite")),
+    (_svg("<path transform='matrix(1,2)' d='M 0 0 L 9 0'/>"), "svg", ("2 numbers, expected 6",)),
+    (b"<svg><path d='M 0", "svg", ("not valid xml at line 1", "attribute")),
+    (b"<svg><path></svg>", "svg", ("closing tag does not match",)),
+    (b"<svg>&x</svg>", "svg", ("bare '&'",)),
+    (b"<svg/><x/>", "svg", ("more after the last closing tag",)),
+    (b"<?xml vers", "svg", ("declaration is malformed",)),
+    (b"0\nSECTION\n2\nENTITIES\n0\nLINE\n10\n", "dxf", ("odd number of lines",)),
+    (b"0\nSECTION\n2\nENTITIES\n0\nLINE\n10\n0\n20\n0\n", "dxf", ("not closed by endsec",)),
+    (_dxf("0\nLINE\n10\ninf\n20\n0\n11\n9\n21\n0\n"), "dxf", ("line 8", "finite")),
+    (_dxf("0\nCIRCLE\n10\n0\n20\n0\n40\n1e300\n"), "dxf", ("radius (group 40)", "far larger")),
+    (_dxf("0\nCIRCLE\n10\n0\n20\n0\n"), "dxf", ("circle at line 6", "no radius")),
+    (_dxf("0\nARC\n10\n0\n20\n0\n40\n5\n50\nnan\n51\n9\n"), "dxf", ("start angle", "finite")),
+    (_dxf("0\nLWPOLYLINE\n90\n2\n70\nabc\n10\n0\n20\n0\n"), "dxf", ("flags", "whole number")),
+    (_dxf("0\nLWPOLYLINE\n90\n2\n10\n0\n20\n0\n42\nabc\n10\n5\n20\n0\n"), "dxf", ("bulge",)),
+    (_dxf("0\nLWPOLYLINE\n90\n3\n10\n0\n20\n0\n10\n5\n"), "dxf", ("2 x values but 1 y",)),
+    (_dxf("0\nSPLINE\n71\n3\n"), "dxf", ("spline at line 6", "control points")),
+    (
+        _dxf(
+            "0\nSPLINE\n71\n3\n"
+            + "40\n0\n" * 4
+            + "40\n1\n" * 3
+            + "10\n0\n20\n0\n10\n1\n20\n2\n10\n2\n20\n-1\n"
+        ),
+        "dxf",
+        ("7 knots for 3 control points",),
+    ),
+    (
+        _dxf("0\nLWPOLYLINE\n90\n2\n70\n0\n10\n0\n20\n0\n42\n1e300\n10\n5\n20\n0\n"),
+        "dxf",
+        ("arc of radius", "point limit"),
+    ),
+    (
+        b"0\nSECTION\n2\nHEADER\n9\n$INSUNITS\n70\nabc\n0\nENDSEC\n"
+        + _dxf("0\nLINE\n10\n0\n20\n0\n11\n9\n21\n0\n"),
+        "dxf",
+        ("$insunits is 'abc'",),
+    ),
+    (_dxf("abc\nLINE\n10\n0\n"), "dxf", ("line 5", "group code 'abc'")),
+]
+
+
+@pytest.mark.parametrize(("data", "ftype", "words"), MALFORMED, ids=lambda v: str(v)[:40])
+def test_malformed_drawing_names_the_problem_not_the_library(data, ftype, words):
+    msg = err(data, filetype=ftype, name="part")  # the designer's way: the stem and the type
+    assert msg.startswith(f"part.{ftype}: "), msg
+    for w in words:
+        assert w.lower() in msg.lower(), (w, msg)
+    for t in LIBRARY_TEXT:
+        assert t not in msg.lower(), (t, msg)
+    assert len(msg) < 350, msg
+
+
+def test_messages_start_with_the_file_name(tmp_path):
+    p = tmp_path / "bad part.csv"
+    p.write_text("x_mm,y_mm\n800,0\nabc,0\n")
+    with pytest.raises(ContourError, match=r"^bad part\.csv: CSV line 3: x value 'abc'"):
+        load_contour(p)
+    with pytest.raises(ContourError, match=r"^upload\.CSV: CSV line 3"):
+        load_contour(p.read_bytes(), name="upload.CSV")
+    assert err(p.read_bytes(), filetype="csv").startswith("CSV line 3")  # no name: none given
+    with pytest.raises(ContourError, match=r"contour file not found: .*missing\.csv$"):
+        load_contour(tmp_path / "missing.csv")  # named once
+    with pytest.raises(ContourError, match="is a folder, not a contour file"):
+        load_contour(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("data", "ftype", "says"),
+    [
+        ("x_mm,y_mm\n800,0\n".encode("utf-16"), "csv", "UTF-16 text"),
+        ("x_mm,y_mm\n800,0\n".encode("utf-16-le"), "csv", "UTF-16 text"),  # no byte-order mark
+        ("x_mm,y_mm\n800,0\n9\xe9,0\n".encode("latin-1"), "csv", "not UTF-8 text (line 3"),
+        (_svg("<title>caf\xe9</title>").decode().encode("latin-1"), "svg", "not UTF-8"),
+        (bytes(64), "csv", "binary data"),  # zeros are binary, not UTF-16
+        (b"x_mm,y_mm\n800,0\n" + b"9" * 5000 + b",0\n", "csv", "999…; every coordinate"),
+    ],
+)
+def test_encodings_and_long_cells_are_named_briefly(data, ftype, says):
+    msg = err(data, filetype=ftype)
+    assert says in msg and len(msg) < 300, msg
+
+
+def test_bad_drawings_print_nothing_and_warn_nothing(capsys):
+    import warnings
+
+    cases = [
+        (_dxf("0\nINSERT\n2\nNOPE\n10\n0\n20\n0\n"), "dxf"),  # trimesh logs a traceback
+        (_svg("<path d='M 0 0 A 0 0 0 0 1 10 10'/>"), "svg"),  # numpy: invalid value in divide
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for data, ftype in cases:
+            with contextlib.suppress(ContourError):
+                load_contour(data, filetype=ftype)
+    out = capsys.readouterr()
+    assert out.err == "" and out.out == ""
