@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -216,6 +217,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     if not 1 <= args.runs <= 100_000:
         raise UsageError("--runs must lie between 1 and 100000")
+    if args.seed < 0:
+        raise UsageError("--seed must be a whole number ≥ 0")
     if not (0 <= args.macro < 1 and 0 <= args.galvo < 1):
         raise UsageError("--macro and --galvo are shares between 0 and 1")
     check_outputs(args.summary)
@@ -285,6 +288,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("mmlib: interrupted\n")
         return 130
+    except Exception as e:  # a case no check caught: still one line, no traceback
+        if os.environ.get("MMLIB_DEBUG"):
+            raise
+        msg = (
+            f"unexpected internal error ({type(e).__name__}) on this input: please report it "
+            "with the input files (MMLIB_DEBUG=1 shows the details)"
+        )
     sys.stderr.write(f"mmlib: error: {msg}\n")
     return EXIT_BAD_INPUT
 

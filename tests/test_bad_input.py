@@ -800,6 +800,11 @@ CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
         lambda d: ["batch", _w(d, "nan.dxf", _dxf("0\nLINE\n10\nnan\n")), "--out", str(d / "o")],
         ("nan.dxf: malformed dxf", "line 8"),
     ),
+    (
+        "montecarlo seed negative",
+        lambda d: ["montecarlo", _w(d, "m.csv", GOOD), "--runs", "1", "--seed", "-1"],
+        ("--seed",),
+    ),
 ]
 
 
@@ -927,3 +932,22 @@ def test_sweep_and_run_write_only_the_chosen_paths(tmp_path, capsys):
     assert main([*args, "--quiet"]) == 0
     assert {p.name for p in _files(tmp_path) - before} == {"t.csv", "s.json"}
     capsys.readouterr()
+
+
+def test_an_unexpected_error_is_still_one_line_without_library_text(tmp_path, capsys, monkeypatch):
+    """A case no check caught (a bug) still ends with one line and exit 2; MMLIB_DEBUG raises."""
+    import mmlib.contour_io as cio
+
+    def boom(*_a, **_k):
+        raise IndexError("index 0 is out of bounds for axis 0 with size 0")
+
+    monkeypatch.setattr(cio, "load_contour", boom)
+    argv = ["run", _w(tmp_path, "c.csv", GOOD)]
+    monkeypatch.delenv("MMLIB_DEBUG", raising=False)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unexpected internal error (IndexError)" in err
+    assert "out of bounds" not in err and "Traceback" not in err
+    monkeypatch.setenv("MMLIB_DEBUG", "1")
+    with pytest.raises(IndexError):
+        main(argv)
