@@ -266,8 +266,13 @@ class DesignState:
     def from_json(text: str | bytes) -> DesignState:
         try:
             data = json.loads(text)
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise DesignFileError(f"not a JSON file ({exc})") from exc
+        except UnicodeDecodeError:
+            raise DesignFileError("not a JSON design file: it is not UTF-8 text") from None
+        except json.JSONDecodeError as exc:  # the problem's place, not the json module's words
+            raise DesignFileError(
+                f"not a JSON design file: it is not valid JSON at line {exc.lineno}, "
+                f"column {exc.colno}"
+            ) from None
         return DesignState.from_dict(data)
 
     @staticmethod
@@ -280,8 +285,10 @@ class DesignState:
         try:
             pts = np.asarray(c.get("points_m"), dtype=float)
             contour = Contour(pts, closed=bool(c.get("closed", False)), name=str(c.get("name", "")))
-        except (ContourError, TypeError, ValueError) as exc:
+        except ContourError as exc:
             raise DesignFileError(f"contour: {exc}") from exc
+        except (TypeError, ValueError):
+            raise DesignFileError("contour: points_m must be a list of [x, y] numbers") from None
         s = data.get("source") or {}
         if not isinstance(s, dict):
             raise DesignFileError("source must be an object")
@@ -299,8 +306,12 @@ class DesignState:
                     rotation_deg=float(p.get("rotation_deg", 0.0)),
                     scale=float(p.get("scale", 1.0)),
                 )
-            except (TypeError, ValueError) as exc:
+            except DesignFileError as exc:
                 raise DesignFileError(f"placement: {exc}") from exc
+            except (TypeError, ValueError):
+                raise DesignFileError(
+                    "placement: offset_mm must be two numbers, rotation_deg and scale numbers"
+                ) from None
         params = _params_from_dict(data.get("params") or {})
         state = DesignState(contour, source, placement, None, params)
         if data.get("knots_s_m") is not None:
@@ -340,6 +351,9 @@ def _params_from_dict(d: Any) -> Params:
                 kw[k] = 0.0 if v is None else float(v)
             else:
                 kw[k] = float(v)
-    except (TypeError, ValueError) as exc:
-        raise DesignFileError(f"parameter {k}: {exc}") from exc
+    except DesignFileError:
+        raise
+    except (TypeError, ValueError):
+        what = "a list of numbers" if isinstance(getattr(Params(), k), tuple) else "a number"
+        raise DesignFileError(f"parameter {k} must be {what}, got {v!r:.60}") from None
     return Params(**kw).validate()

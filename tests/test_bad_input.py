@@ -951,3 +951,64 @@ def test_an_unexpected_error_is_still_one_line_without_library_text(tmp_path, ca
     monkeypatch.setenv("MMLIB_DEBUG", "1")
     with pytest.raises(IndexError):
         main(argv)
+
+
+# --- the designer: its uploads give the command's messages -----------------------------------------
+DESIGNER_UPLOADS = [
+    ("nan.svg", BAD_SVG.encode()),
+    ("half.svg", _half("bracket.svg")),
+    ("c.dxf", _dxf("0\nCIRCLE\n10\n0\n20\n0\n").encode()),
+    ("u16.csv", "x_mm,y_mm\n800,0\n900,0\n".encode("utf-16")),
+    ("l1.csv", "x_mm,y_mm\n800,0\n9\xe9,0\n".encode("latin-1")),
+]
+
+
+@pytest.mark.parametrize(("name", "data"), DESIGNER_UPLOADS, ids=[u[0] for u in DESIGNER_UPLOADS])
+def test_designer_upload_names_the_problem_like_the_command(name, data, tmp_path, capsys):
+    from app.gui import load_source
+    from mmlib.contour import ContourError
+    from mmlib.params import RobotParams
+
+    with pytest.raises(ContourError) as e:
+        load_source(data, name, None, RobotParams())  # what "Upload contour" calls
+    assert main(["run", _w(tmp_path, name, data)]) == 2
+    cli = capsys.readouterr().err.strip().removeprefix("mmlib: error: ")
+    assert str(e.value) == cli and cli.startswith(f"{name}: ")
+
+
+@pytest.mark.parametrize(
+    ("text", "says"),
+    [
+        (b"", "not valid JSON at line 1, column 1"),
+        (b'{"format": ', "not valid JSON at line 1, column 12"),
+        (b'{"a": "caf\xe9"}', "not UTF-8 text"),
+    ],
+)
+def test_designer_design_file_names_the_problem_not_the_json_module(text, says):
+    from app.state import DesignFileError, DesignState
+
+    with pytest.raises(DesignFileError) as e:
+        DesignState.from_json(text)
+    assert says in str(e.value) and "Expecting" not in str(e.value) and "char" not in str(e.value)
+
+
+def test_designer_design_file_values_are_named_not_converted_by_python():
+    import json
+
+    from app.state import DesignFileError, DesignState, Params
+
+    base = {"format": "mmdesigner-design", "version": 1,
+            "contour": {"points_m": [[0.8, 0.0], [0.9, 0.0]], "closed": False}}  # fmt: skip
+    for edit, says in [
+        (
+            {"contour": {"points_m": [["a", 1], [2, 3]]}},
+            "points_m must be a list of [x, y] numbers",
+        ),
+        ({"placement": {"offset_mm": ["a", 1]}}, "offset_mm must be two numbers"),
+        ({"params": {"kp": ["a", 1]}}, "parameter kp must be a list of numbers, got ['a', 1]"),
+        ({"params": {"alpha": "x"}}, "parameter alpha must be a number, got 'x'"),
+    ]:
+        with pytest.raises(DesignFileError) as e:
+            DesignState.from_json(json.dumps({**base, **edit}))
+        assert says in str(e.value) and "could not convert" not in str(e.value), str(e.value)
+    assert Params()  # the defaults still build
