@@ -16,6 +16,13 @@ from .contour import ContourError
 from .params import DEFAULT_ROBOT_FILE, load_robot
 
 EXIT_BAD_INPUT = 2
+MAX_MESSAGE = 360  # characters of the error line
+
+
+def _path(name: object) -> str:
+    """A file name for the error line: a very long one keeps its start and its end."""
+    text = str(name)
+    return text if len(text) <= 120 else f"{text[:40]}…{text[-60:]}"
 
 
 class UsageError(Exception):
@@ -277,11 +284,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ContourError, ValueError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
     except FileNotFoundError as e:
-        msg = f"no such file or folder: {e.filename}"
+        msg = f"no such file or folder: {_path(e.filename)}"
     except (IsADirectoryError, NotADirectoryError, PermissionError) as e:
-        msg = f"cannot read or write {e.filename}: {e.strerror}"
+        msg = f"cannot read or write {_path(e.filename)}: {e.strerror}"
     except OSError as e:
-        what = f" {e.filename}" if getattr(e, "filename", None) else ""
+        what = f" {_path(e.filename)}" if getattr(e, "filename", None) else ""
         msg = f"cannot read or write{what}: {e.strerror or e}"
     except MemoryError:
         msg = "out of memory: the input is too large; simplify or split it"
@@ -295,6 +302,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"unexpected internal error ({type(e).__name__}) on this input: please report it "
             "with the input files (MMLIB_DEBUG=1 shows the details)"
         )
+    if len(msg) > MAX_MESSAGE:  # a sentence, not a dump (a 5000-character path, say)
+        msg = msg[: MAX_MESSAGE - 1] + "…"
     sys.stderr.write(f"mmlib: error: {msg}\n")
     return EXIT_BAD_INPUT
 

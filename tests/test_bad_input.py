@@ -801,6 +801,11 @@ CASES: list[tuple[str, Builder, tuple[str, ...]]] = [
         ("nan.dxf: malformed dxf", "line 8"),
     ),
     (
+        "file name of 5000 characters",
+        lambda d: ["sweep", _w(d, "ln.toml", f"contour = '{'x' * 5000}.csv'\n"), "--out", "o"],
+        ("…xxxx", "file name too long"),
+    ),
+    (
         "montecarlo seed negative",
         lambda d: ["montecarlo", _w(d, "m.csv", GOOD), "--runs", "1", "--seed", "-1"],
         ("--seed",),
