@@ -633,11 +633,13 @@ def _dxf_problem(text: str) -> str | None:
                 f"{entity} at line {at} has {counts.get(10, 0)} x values but "
                 f"{counts.get(20, 0)} y values"
             )
-        if entity == "SPLINE" and (counts.get(10, 0) < 2 or not counts.get(40, 0)):
+        if entity == "SPLINE" and counts.get(10, 0) < 2:
             return (
-                f"SPLINE at line {at} has no control points and knots (fit points only are "
-                "not read): save splines as control-point splines or polylines"
+                f"SPLINE at line {at} has {counts.get(10, 0)} control points, fewer than 2 (fit "
+                "points alone are not read): save splines with control points, or as polylines"
             )
+        if entity == "SPLINE" and not counts.get(40, 0):
+            return f"SPLINE at line {at} has no knots (group 40)"
         return None
 
     for i, (code, v) in enumerate(zip(codes, values, strict=True)):
