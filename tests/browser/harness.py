@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import shutil
+import threading
 import time
 from collections.abc import Iterator
+from types import SimpleNamespace
 
+import numpy as np
 from playwright.sync_api import Browser, Page, sync_playwright
+from viser.transforms import SO3
 
 from app.main import Designer
 
@@ -98,3 +103,117 @@ def only_tab(server):
 
 def idle(tab) -> None:
     wait_until(lambda: not tab.worker.busy, 60, "an idle worker")
+
+
+# --- the 3D canvas: a known camera pose and world points on the page ----------------------------
+def set_camera(
+    client,
+    position,
+    look_at,
+    up=(0.0, 0.0, 1.0),
+    fov: float | None = None,
+    timeout_s: float = 60.0,
+) -> SimpleNamespace:
+    """Point a tab's camera from the server and wait until its browser reports that pose back.
+
+    viser's camera setters update the server's copy at once, so the wait listens for the browser's
+    own camera messages instead; returns the first one that shows the pose (wxyz, position, fov,
+    look_at, canvas size), i.e. what the browser renders. The pose must differ from the current one
+    (an unchanged camera sends no message). The browser applies camera messages at its next frame:
+    with software WebGL on a loaded machine that has taken up to 20 s after the page opened."""
+    cam = client.camera
+    seen: list[SimpleNamespace] = []
+    done = threading.Event()
+
+    async def on_report(c) -> None:  # one per camera message from the browser
+        if done.is_set():
+            return
+        seen.append(
+            SimpleNamespace(
+                wxyz=np.array(c.wxyz, dtype=float),
+                position=np.array(c.position, dtype=float),
+                look_at=np.array(c.look_at, dtype=float),
+                fov=float(c.fov),
+                image_width=int(c.image_width),
+                image_height=int(c.image_height),
+            )
+        )
+
+    cam.on_update(on_report)
+    cam.position = tuple(map(float, position))  # (this also shifts look_at)
+    cam.look_at = tuple(map(float, look_at))
+    cam.up_direction = tuple(map(float, up))
+    if fov is not None:
+        cam.fov = float(fov)
+
+    def reported() -> SimpleNamespace | None:
+        for r in list(seen):
+            if (
+                np.allclose(r.position, position, atol=1e-6)
+                and np.allclose(r.look_at, look_at, atol=1e-6)
+                and (fov is None or abs(r.fov - fov) < 1e-6)
+            ):
+                return r
+        return None
+
+    deadline = time.monotonic() + timeout_s
+    try:
+        while (r := reported()) is None:
+            if time.monotonic() > deadline:
+                raise AssertionError(
+                    f"the browser did not report the camera at {position} looking at {look_at} "
+                    f"within {timeout_s} s (its last reports: {seen[-2:]})"
+                )
+            time.sleep(0.02)
+    finally:
+        done.set()  # (viser has no way to remove a camera callback: this one stops recording)
+    return r
+
+
+def canvas_box(page: Page) -> dict[str, float]:
+    """The 3D canvas's box on the page in CSS pixels (the largest canvas: the charts are smaller)."""
+    return page.evaluate(
+        """() => { let best = null;
+          for (const c of document.querySelectorAll('canvas')) {
+            const r = c.getBoundingClientRect();
+            if (!best || r.width * r.height > best.width * best.height)
+              best = {x: r.left, y: r.top, width: r.width, height: r.height};
+          }
+          return best; }"""
+    )
+
+
+def world_to_page(camera, box: dict[str, float], p) -> tuple[float, float]:
+    """Page pixel of world point ``p`` seen by ``camera``, a pose the browser reported (e.g. by
+    :func:`set_camera`: ``wxyz``, ``position``, ``fov``). viser's camera frame is OpenCV's (x right,
+    y down, z forward), ``fov`` is vertical and pixels are square: the box sets the focal length."""
+    R = SO3(np.asarray(camera.wxyz, dtype=float)).as_matrix()  # R_world_camera
+    x, y, z = R.T @ (np.asarray(p, dtype=float) - np.asarray(camera.position, dtype=float))
+    if z <= 0:
+        raise ValueError(f"{p} is behind the camera")
+    f = 0.5 * box["height"] / math.tan(0.5 * camera.fov)
+    return box["x"] + 0.5 * box["width"] + f * x / z, box["y"] + 0.5 * box["height"] + f * y / z
+
+
+def scene_page_xy(page: Page, node: str, geometry: str | None = None) -> tuple[float, float] | None:
+    """Page pixel of scene node ``node`` (or of its first descendant mesh whose geometry type is
+    ``geometry``, e.g. "PlaneGeometry") read from the browser's own three.js scene and camera, through
+    the hook viser's client exposes for its end-to-end tests; None when that hook is missing."""
+    xy = page.evaluate(
+        """([name, geom]) => {
+          const m = window.__viserMutable;
+          const o = m && m.camera && m.canvas && m.nodeRefFromName && m.nodeRefFromName[name];
+          if (!o) return null;
+          let hit = geom ? null : o;
+          if (geom) o.traverse(c => {
+            if (!hit && c.isMesh && c.geometry && c.geometry.type === geom) hit = c; });
+          if (!hit) return null;
+          m.camera.updateMatrixWorld();  // (the pose as of now, even before the next frame)
+          const v = m.camera.position.clone();
+          hit.getWorldPosition(v);
+          v.project(m.camera);
+          const r = m.canvas.getBoundingClientRect();
+          return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height]; }""",
+        [node, geometry],
+    )
+    return None if xy is None else (float(xy[0]), float(xy[1]))
