@@ -2,11 +2,15 @@
 
 Data are decimated (min/max per bucket, so error peaks survive) to at most ``MAX_POINTS`` points.
 viser sends plot data as Float64Array, so a gap is NaN (uPlot skips it when ranging and drawing):
-the split and unsplit error curves each end at their own run's duration.
+the split and unsplit error curves each end at their own run's duration. A series that is NaN
+*everywhere* breaks uPlot's y range (nothing is drawn, measured with viser 1.1), so an absent curve
+keeps one finite sample. The spot error is on a log scale: the split error (µm) and the unsplit one
+(mm) differ by orders of magnitude. A dot marks the error at the animation's time.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -15,6 +19,9 @@ import viser.uplot as uplot
 
 MAX_POINTS = 800  # a docked chart is a few hundred pixels wide
 X_LINEAR = {"x": {"time": False}}
+ERROR_SCALES = {"x": {"time": False}, "y": {"distr": 3}}  # log y
+ERROR_FLOOR_MM = 1e-4  # 0.1 µm: the log scale's floor (an error of 0 is drawn there)
+MARK_INTERVAL_S = 0.125  # at most 8 marker updates per second while the animation plays
 
 
 def decimate(x: np.ndarray, ys: list[np.ndarray], max_points: int = MAX_POINTS) -> tuple:
@@ -55,16 +62,23 @@ class PlotPanel:
 
     def __init__(self, gui: viser.GuiApi) -> None:
         self.error = gui.add_uplot(
-            data=(np.zeros(2), np.zeros(2), np.zeros(2)),
+            data=(np.array([0.0, 1.0]), *[np.full(2, ERROR_FLOOR_MM)] * 3),
             series=(
                 _series("t (s)", "black"),
                 _series("split (mm)", "#1f77b4"),
                 _series("unsplit (mm)", "#d62728"),
+                uplot.Series(
+                    label="now", stroke="black", width=0,
+                    points={"show": True, "size": 9, "fill": "black", "stroke": "black"},
+                ),
             ),
-            title="Spot error",
-            scales=X_LINEAR,
+            title="Spot error (mm, log scale)",
+            scales=ERROR_SCALES,
             aspect=1.6,
-        )
+        )  # fmt: skip
+        self._err: tuple | None = None  # (grid, split, unsplit) last shown
+        self._mark_t = 0.0
+        self._mark_sent = 0.0
         self.torque = gui.add_uplot(
             data=(np.zeros(2),) + (np.zeros(2),) * 6,
             series=(
@@ -111,9 +125,10 @@ class PlotPanel:
         """Refresh every chart from a PipelineResult (``baseline``: unsplit PipelineResult)."""
         sim, traj, plan = res.sim, res.traj, res.plan
         if sim is not None:
-            self.error.data = self._error_data(
+            self._err = self._error_data(
                 sim, None if baseline is None else baseline.sim, res.design.options.split
             )
+            self._send_error()
             lim = res.design.robot.macro.tau_limit
             t, tau = sim.t, sim.tau
             x, y1, y2 = decimate(t, [tau[:, 0], tau[:, 1]])
@@ -132,6 +147,22 @@ class PlotPanel:
             one = np.ones(len(x))
             self.micro.data = (x, xm, ym, fmm * one, -fmm * one)
 
+    def mark(self, t_s: float, *, now: float | None = None, force: bool = False) -> bool:
+        """Move the error chart's dot to time ``t_s``; throttled to ``MARK_INTERVAL_S`` unless
+        ``force`` (a slider release). Returns whether the chart was sent."""
+        self._mark_t = float(t_s)
+        now = time.monotonic() if now is None else now
+        if self._err is None or (not force and now - self._mark_sent < MARK_INTERVAL_S):
+            return False
+        self._mark_sent = now
+        self._send_error()
+        return True
+
+    def _send_error(self) -> None:
+        assert self._err is not None
+        grid, a, b = self._err
+        self.error.data = (grid, a, b, marker(grid, a, b, self._mark_t))
+
     @staticmethod
     def _error_data(sim: Any, base: Any | None, split: bool) -> tuple:
         """Common time grid over the longer run; each curve is NaN (a gap) past its own end."""
@@ -144,7 +175,29 @@ class PlotPanel:
         b = _bucket_max(other.t, other.err * 1e3, grid) if other is not None else np.full(n, np.nan)
         if not split:
             a, b = b, a  # an unsplit design is the red curve
+        a, b = (np.maximum(c, ERROR_FLOOR_MM) for c in (a, b))  # NaN stays NaN
+        for c, other_c in ((a, b), (b, a)):
+            if np.all(np.isnan(c)):  # uPlot cannot range an all-NaN series: keep one sample
+                c[0] = other_c[0] if np.isfinite(other_c[0]) else ERROR_FLOOR_MM
         return grid, a, b
+
+
+def marker(grid: np.ndarray, a: np.ndarray, b: np.ndarray, t_s: float) -> np.ndarray:
+    """The dot series: NaN except at the grid point nearest ``t_s``, on the shown design's curve
+    (the split curve when there is one, else the unsplit one); past that curve's end the dot
+    stays on its last sample. Never all NaN (uPlot could not range it)."""
+    out = np.full(len(grid), np.nan)
+    if len(grid) == 0:
+        return out
+    c = a if np.isfinite(a).sum() > 1 else b
+    ok = np.flatnonzero(np.isfinite(c))
+    if len(ok) == 0:
+        out[0] = ERROR_FLOOR_MM
+        return out
+    i = int(np.argmin(np.abs(grid - t_s)))
+    j = int(ok[np.searchsorted(ok, i, side="right") - 1]) if i >= ok[0] else int(ok[0])
+    out[j] = c[j]
+    return out
 
 
 def _bucket_max(t: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from app.plots import MAX_POINTS, PlotPanel, decimate
+from app.plots import ERROR_FLOOR_MM, MARK_INTERVAL_S, MAX_POINTS, PlotPanel, decimate, marker
 
 
 def run(duration_s: float, peak_mm: float, n: int = 5000):
@@ -40,6 +40,54 @@ def test_error_curves_over_different_durations_end_with_gaps():
     assert np.all(np.isfinite(a)) and np.isnan(b[-1]) and np.nanmax(b) == 5.0
 
 
-def test_unsplit_design_is_the_red_curve_and_the_blue_one_is_empty():
+def test_unsplit_design_is_the_red_curve_and_the_blue_one_keeps_one_sample():
+    """uPlot draws nothing when a series is NaN everywhere (its y range breaks), so the absent
+    split curve keeps one finite sample, on the red curve's first point."""
     x, a, b = PlotPanel._error_data(run(1.0, 6.0), None, False)
-    assert np.all(np.isnan(a)) and np.nanmax(b) == 6.0 and x[-1] == 1.0
+    assert np.nanmax(b) == 6.0 and x[-1] == 1.0 and np.all(np.isfinite(b))
+    assert np.isfinite(a).sum() == 1 and a[0] == b[0]
+
+
+def test_error_curves_never_fall_below_the_log_floor():
+    x, a, b = PlotPanel._error_data(run(1.0, 0.4, n=50), run(1.0, 6.0, n=50), True)
+    for c in (a, b):
+        assert np.nanmin(c) >= ERROR_FLOOR_MM  # 1e-5 mm samples are drawn at the floor
+    assert np.nanmax(a) == 0.4
+
+
+def test_marker_sits_on_the_shown_design_at_the_nearest_time():
+    grid = np.linspace(0.0, 1.0, 11)
+    a, b = np.linspace(1, 2, 11), np.linspace(10, 20, 11)
+    m = marker(grid, a, b, 0.42)
+    assert np.isfinite(m).sum() == 1 and m[4] == a[4]
+    a_gone = np.full(11, np.nan)
+    a_gone[0] = b[0]  # unsplit design: the dot follows the red curve
+    m = marker(grid, a_gone, b, 0.7)
+    assert np.nanmax(m) == b[7]
+    a_short = a.copy()
+    a_short[8:] = np.nan  # past the split run's end the dot stays on its last sample
+    m = marker(grid, a_short, b, 0.95)
+    assert np.isfinite(m).sum() == 1 and m[7] == a[7]
+    assert np.isfinite(marker(grid, np.full(11, np.nan), np.full(11, np.nan), 0.5)).sum() == 1
+
+
+def test_mark_is_throttled_unless_forced():
+    sent = []
+
+    class Chart(SimpleNamespace):
+        def __setattr__(self, k, v):
+            if k == "data":
+                sent.append(v)
+            super().__setattr__(k, v)
+
+    gui = SimpleNamespace(add_uplot=lambda **kw: Chart())
+    panel = PlotPanel(gui)
+    assert not panel.mark(0.1, now=100.0)  # nothing computed yet
+    panel._err = PlotPanel._error_data(run(1.0, 0.4, n=50), run(1.0, 6.0, n=50), True)
+    assert panel.mark(0.2, now=100.0)
+    assert not panel.mark(0.3, now=100.0 + 0.5 * MARK_INTERVAL_S)
+    assert panel.mark(0.3, now=100.0 + 0.5 * MARK_INTERVAL_S, force=True)
+    assert panel.mark(0.9, now=101.0)
+    assert len(sent) == 3 and all(len(d) == 4 for d in sent)
+    grid, dot = sent[-1][0], sent[-1][3]
+    assert abs(grid[int(np.argmax(np.isfinite(dot)))] - 0.9) <= 0.5 * (grid[1] - grid[0])

@@ -123,9 +123,15 @@ def test_parameters_speed_planner_and_split(server, page):
     idle(tab)
     assert tab._shown.res.summary["split"] is False
     assert float(nosplit["maxErrMm"]) > 1.0  # the unsplit contour misses the corners by mm
+    # the absent split curve keeps one sample: an all-NaN series breaks uPlot's y range and the
+    # chart draws nothing (found by a QA run); the unsplit curve is drawn on a finite scale
     page.wait_for_function(
-        f"() => {{ const c = ({JS_ERROR_CHART})(); return c && c.nanSplit === c.n; }}"
+        f"() => {{ const c = ({JS_ERROR_CHART})(); return c && c.nanSplit === c.n - 1; }}"
     )
+    chart = page.evaluate(JS_ERROR_CHART)
+    assert chart["nanUnsplit"] == 0
+    assert np.isfinite(chart["yMin"]) and np.isfinite(chart["yMax"])
+    assert chart["yMin"] > 0 and chart["yMax"] > float(nosplit["maxErrMm"])  # log scale
     # back to the defaults for the next tests
     page.get_by_text("Split (macro on P_M)", exact=True).click()
     g = wait_result(page, int(nosplit["gen"]))
