@@ -16,7 +16,7 @@ def _parser():
     return p
 
 
-def test_cli_round_trip(tmp_path):
+def test_cli_round_trip(tmp_path, capsys):
     out, summ = tmp_path / "dual.csv", tmp_path / "dual.json"
     args = _parser().parse_args(
         [
@@ -33,7 +33,11 @@ def test_cli_round_trip(tmp_path):
         ]
     )
     assert cli.run(args) == 0
+    line = capsys.readouterr().out.strip()
     s = json.loads(summ.read_text())
+    # with files written, one line says how the run went (the verdict and the numbers)
+    assert "\n" not in line and line.startswith("master-slave, 8 kg, K = 8e+04 N/m: stable;")
+    assert f"{s['max_rel_err_mm']:.3f} mm" in line and "≤ 2 %" in line
     assert tuple(s) == SUMMARY_KEYS
     assert s["control"] == "master-slave" and s["mass_kg"] == 8.0 and s["stiffness_N_m"] == 8e4
     with out.open() as f:
@@ -41,6 +45,14 @@ def test_cli_round_trip(tmp_path):
     assert tuple(rows[0]) == CSV_COLUMNS and len(rows) == 402
     rel = max(float(r[CSV_COLUMNS.index("rel_err_mm")]) for r in rows[1:])
     assert rel == pytest.approx(s["max_rel_err_mm"], rel=1e-6)
+
+
+def test_cli_quiet_and_unstable_verdict(tmp_path, capsys):
+    summ = tmp_path / "d.json"
+    assert cli.run(_parser().parse_args(["--summary", str(summ), "--quiet"])) == 0
+    assert capsys.readouterr().out == ""
+    assert cli.run(_parser().parse_args(["--stiffness", "1.5e5", "--summary", str(summ)])) == 0
+    assert "NOT stable" in capsys.readouterr().out  # a result, not an input error: exit 0
 
 
 def test_cli_prints_summary_without_files(capsys):

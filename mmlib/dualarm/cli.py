@@ -34,6 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--arm-a-set", default="corke", help="PUMA 560 parameter set: corke | akb")
     parser.add_argument("--ks", type=float, default=None, help="gain k̄s (1/s)")
     parser.add_argument("--kd", type=float, default=None, help="gain k̄d (1/s²)")
+    parser.add_argument("--quiet", action="store_true", help="print nothing on success")
 
 
 def _finite(name: str, v: float) -> float:
@@ -84,4 +85,18 @@ def run(args: argparse.Namespace) -> int:
         args.summary.write_text(text + "\n", encoding="utf-8")
     if args.out is None and args.summary is None:
         sys.stdout.write(text + "\n")
+    elif not getattr(args, "quiet", False):
+        sys.stdout.write(summary_line(result.summary, params.stable_sat_fraction) + "\n")
     return 0
+
+
+def summary_line(s: dict[str, object], sat_limit: float) -> str:
+    """One line for the terminal: the verdict first, then the errors and the torque peaks."""
+    tau = ", ".join(f"{v:.0f}" for v in s["max_abs_tau_Nm"])  # type: ignore[union-attr]
+    verdict = "stable" if s["stable"] else "NOT stable"
+    return (
+        f"{s['control']}, {s['mass_kg']:g} kg, K = {s['stiffness_N_m']:.3g} N/m: {verdict}; "
+        f"max relative error {s['max_rel_err_mm']:.3f} mm, max absolute {s['max_abs_err_mm']:.3f} "
+        f"mm; saturated {100 * float(s['saturated_fraction']):.1f} % of samples (stable needs "
+        f"≤ {100 * sat_limit:g} %); max |τ| a2, a3, b2, b3 = {tau} N·m"
+    )
