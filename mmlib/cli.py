@@ -141,7 +141,7 @@ def _write(path: str | None, text: str) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .contour_io import load_contour
+    from .contour_io import read_contour
     from .export import simulation_csv, summary_json, trajectory_csv
     from .knots import load_knots
     from .pipeline import Design, PlanOptions, run
@@ -150,7 +150,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     if args.alpha is not None:
         robot = robot.replace(alpha=args.alpha)
-    contour = load_contour(args.contour)
+    loaded = read_contour(args.contour)
+    contour = loaded.contour
     knots = load_knots(args.knots, contour) if args.knots else None
     opts = PlanOptions(
         split=not args.no_split,
@@ -186,6 +187,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not res.ok:
         raise UsageError(f"{res.status}: {res.message}")
     if not args.quiet:
+        for note in loaded.notes:  # the loader's decisions (units, placement, paths left out)
+            print(f"note: {note}")  # stdout: a failed run keeps its one stderr line
         s = res.summary
         print(
             f"{contour.name or Path(args.contour).name}: {s['path_length_m'] * 1e3:.1f} mm in "

@@ -984,7 +984,7 @@ def _drawing_contours(
         if len(items) > 1:
             notes.append(
                 f"the drawing has {len(items)} separate paths: took the longest "
-                f"({lengths[order[0]] * 1e3 * scale:.1f} mm); load them all with load_contours"
+                f"({lengths[order[0]] * 1e3 * scale:.1f} mm); `mmlib batch` plans each path as a part"
             )
         items = items[:1]
     allp = np.vstack([p for p, _ in items])

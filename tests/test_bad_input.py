@@ -946,7 +946,7 @@ def test_an_unexpected_error_is_still_one_line_without_library_text(tmp_path, ca
     def boom(*_a, **_k):
         raise IndexError("index 0 is out of bounds for axis 0 with size 0")
 
-    monkeypatch.setattr(cio, "load_contour", boom)
+    monkeypatch.setattr(cio, "read_contour", boom)
     argv = ["run", _w(tmp_path, "c.csv", GOOD)]
     monkeypatch.delenv("MMLIB_DEBUG", raising=False)
     assert main(argv) == 2

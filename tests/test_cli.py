@@ -211,3 +211,18 @@ def test_montecarlo_command(tmp_path, capsys):
     assert abs(s["p50_mm"] - nominal) < 1e-6 and abs(s["max_mm"] - nominal) < 1e-6
     code, out, err = run_cli(["montecarlo", REF_CONTOUR, "--runs", "0"], capsys)
     assert code == 2 and "runs" in err
+
+
+def test_loader_notes_go_to_stdout_on_success(tmp_path, capsys):
+    """A drawing with more paths than the one planned says so (QA: the slot of plate.dxf was left
+    out in silence); a failed run keeps its single stderr line."""
+    from .conftest import ROOT
+
+    plate = str(ROOT / "assets" / "contours" / "plate.dxf")
+    assert main(["run", plate, "--summary", str(tmp_path / "s.json")]) == 0
+    out, err = capsys.readouterr()
+    assert err == ""
+    notes = [ln for ln in out.splitlines() if ln.startswith("note: ")]
+    assert any("2 separate paths" in n and "mmlib batch" in n for n in notes)
+    assert main(["run", plate, "--quiet", "--summary", str(tmp_path / "s.json")]) == 0
+    assert capsys.readouterr().out == ""
