@@ -1,0 +1,172 @@
+"""Typed number fields: every keystroke's value applies at once, corrections wait for a pause.
+
+viser's number and vector inputs send the value to the server on every keystroke: typing ``800``
+over ``984`` sends 8, 80 and 800. A field's callback therefore sees values the user is still typing.
+The rule a tab follows with :class:`Settle`:
+
+* a valid value is applied at once (the design recomputes; the worker drops stale results);
+* while the user types, nothing is ever written back into the field and nothing is notified;
+* once the field has been quiet for :data:`SETTLE_S`, the outcome of its *last* value speaks: an
+  invalid value is one notification naming the problem and the field goes back to the value in
+  force; a clamped value is written into the field and said so.
+
+One :class:`Settle` per tab holds one pending action per field (the key is the tab's name for the
+field), runs it on its own daemon thread once the field's deadline has passed, and is closed with
+the tab (pending actions are dropped). A field's handler and the actions run under one lock, so a
+keystroke and a firing pause never interleave. :meth:`Settle.field` builds a field's ``on_update``
+callback from an ``apply`` function and a ``restore`` function. No viser here.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from typing import Any
+
+SETTLE_S = 0.8  # a field quiet this long (s) has been typed: say what was wrong with its value
+
+Action = Callable[[], None]
+
+
+class Settle:
+    """Per-field settle timers of one tab (thread-safe).
+
+    ``pause_s`` is the quiet time; ``clock`` the time source (``time.monotonic``; a test may pass
+    a fake one together with ``thread=False`` and call :meth:`poll` itself)."""
+
+    def __init__(
+        self,
+        pause_s: float = SETTLE_S,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        name: str = "settle",
+        thread: bool = True,
+    ) -> None:
+        self.pause_s = float(pause_s)
+        self._clock = clock
+        self._name = name
+        self._use_thread = thread
+        self._cond = threading.Condition(threading.RLock())
+        self._due: dict[str, tuple[float, Action]] = {}
+        self._thread: threading.Thread | None = None
+        self._closed = False
+
+    # --- a keystroke -------------------------------------------------------------------------
+    def typed(self, key: str, handler: Callable[[], Action | None]) -> None:
+        """A new value in field ``key``: run ``handler`` now and restart the field's pause.
+
+        ``handler`` applies the value if it can and returns what to do once the field is quiet
+        (write a corrected value, notify) or None when the value needs no word. Its result
+        replaces whatever the field's previous keystroke left pending."""
+        with self._cond:
+            if self._closed:
+                return
+            action = handler()
+            if action is None:
+                self._due.pop(key, None)
+                return
+            self._due[key] = (self._clock() + self.pause_s, action)
+            self._start()
+            self._cond.notify_all()
+
+    def field(
+        self,
+        key: str,
+        apply: Callable[[], Action | None],
+        restore: Action,
+        notify: Callable[[str, str], None],
+        *,
+        errors: tuple[type[BaseException], ...] = (ValueError,),
+        skip: Callable[[], bool] = lambda: False,
+        title: str = "Cannot use that",
+    ) -> Callable[[Any], None]:
+        """The ``on_update`` callback of a typed field.
+
+        ``apply()`` uses the field's value or raises one of ``errors`` (the design stays); it may
+        return an action for the pause (e.g. "the value was clamped"). Once the field is quiet, a
+        refused value is tried once more (another field may have made it valid); still refused,
+        it becomes ``restore()`` (the value in force back into the field) and one
+        ``notify(title, message)`` naming the problem. Events caused by Python's own writes
+        (viser calls on_update synchronously for those, without a client) and events while
+        ``skip()`` are ignored."""
+
+        def once_quiet() -> None:
+            # the other fields may have changed meanwhile: try the value again, then speak
+            try:
+                after = apply()
+            except errors as exc:
+                restore()
+                notify(title, str(exc))
+                return
+            if after is not None:
+                after()
+
+        def attempt() -> Action | None:
+            try:
+                return apply()
+            except errors:
+                return once_quiet
+
+        def cb(event: Any) -> None:
+            if getattr(event, "client_id", None) is None or skip():
+                return
+            self.typed(key, attempt)
+
+        return cb
+
+    # --- pending actions ---------------------------------------------------------------------
+    def cancel(self, *keys: str) -> None:
+        """Drop the pending actions of these fields (e.g. the tab wrote a new value in force)."""
+        with self._cond:
+            for k in keys:
+                self._due.pop(k, None)
+
+    def clear(self) -> None:
+        """Drop every pending action (e.g. a design file replaced the whole design)."""
+        with self._cond:
+            self._due.clear()
+
+    def pending(self, keys: Iterable[str] | None = None) -> bool:
+        """True when one of these fields (any field when None) waits for its pause."""
+        with self._cond:
+            return bool(self._due) if keys is None else any(k in self._due for k in keys)
+
+    def poll(self) -> float | None:
+        """Run the actions of the fields quiet for the pause; seconds until the next one is due
+        (None: nothing pending). An action that raises is printed, the others still run."""
+        with self._cond:
+            now = self._clock()
+            for key in [k for k, (t, _) in self._due.items() if t <= now]:
+                _, action = self._due.pop(key)
+                try:
+                    action()
+                except Exception:  # a broken action must not stop the tab's other fields
+                    traceback.print_exc()
+            if not self._due:
+                return None
+            return max(0.0, min(t for t, _ in self._due.values()) - self._clock())
+
+    # --- the thread --------------------------------------------------------------------------
+    def _start(self) -> None:
+        if self._use_thread and self._thread is None:
+            self._thread = threading.Thread(target=self._run, daemon=True, name=self._name)
+            self._thread.start()
+
+    def _run(self) -> None:
+        with self._cond:
+            while not self._closed:
+                wait = self.poll()
+                if not self._closed:
+                    self._cond.wait(wait)
+
+    def close(self, timeout: float = 0.5) -> None:
+        """Drop every pending action and stop the thread (the tab is gone)."""
+        with self._cond:
+            self._closed = True
+            self._due.clear()
+            self._cond.notify_all()
+        t = self._thread
+        if t is not None and t is not threading.current_thread():
+            t.join(timeout)
