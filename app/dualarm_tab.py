@@ -5,6 +5,8 @@ and its plot panel. Every handle is the client's own. Two :class:`app.worker.Wor
 keep long work off viser's threads, "latest request wins": one simulates the current parameters
 (≈ 0.5 s), one runs the Fig. 4 study on a process pool (tens of seconds, with progress; Cancel or a
 new Run supersedes it). A failure is a notification; the last good result stays on screen.
+Typed values apply at once; a refused one is named once the typing pauses and its input goes back
+to the value in force (:mod:`app.settle`).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from .dualarm_state import (
     run_study,
     wait_until,
 )
+from .settle import Settle
 from .worker import JobResult, Progress, Worker
 
 X_LINEAR = {"x": {"time": False}}
@@ -47,6 +50,14 @@ EXPORT_WAIT_S = 30.0
 READY_WAIT_S = 15.0  # the first run waits for the macro-micro tab's first result (CPU share)
 K_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
 JOINTS = ("a2", "a3", "b2", "b3")
+INPUT_FIELDS = {  # input → the DualArmInputs field it shows
+    "i_mass": "mass_kg",
+    "i_k": "stiffness_N_m",
+    "i_T": "period_ms",
+    "i_v": "vmax_m_s",
+    "i_err": "model_error_pct",
+    "i_ctrl": "control",
+}
 
 
 def _series(label: str, color: str, *, dash: bool = False, width: float = 1.5, points=False):
@@ -146,6 +157,9 @@ class DualArmTab:
         self._study_shown: StudyResult | None = None
         self._study_req: StudyRequest | None = None
         self._first = True
+        self._in_force = DualArmInputs()  # the inputs of the newest run submitted
+        # typed values: applied at once, refused ones named once typing pauses (app.settle)
+        self.settle = Settle(name=f"da-settle-{client.client_id}")
         self.scene = DualArmScene(client, load_named_arm("corke"), load_named_arm("puma760"))
         with tabs.add_tab("Dual arm", viser.Icon.ROBOT):
             self._build_controls()
@@ -287,8 +301,16 @@ class DualArmTab:
         self.p_fig4 = handles
 
     def _wire(self) -> None:
-        for h in (self.i_mass, self.i_k, self.i_T, self.i_v, self.i_err, self.i_ctrl):
-            h.on_update(self._guard(lambda _e: self._submit()))
+        for key in INPUT_FIELDS:
+            getattr(self, key).on_update(
+                self.settle.field(
+                    key,
+                    lambda key=key: self._submit(typing=key),
+                    lambda key=key: self._restore(key),
+                    lambda title, body: self.notify(title, body, error=True),
+                    skip=lambda: self._closed,
+                )
+            )
         self.play.on_click(lambda _e: self._playing.set())
         self.pause.on_click(lambda _e: self._playing.clear())
         self.time.on_update(lambda _e: self.scene.pose_at(float(self.time.value)))
@@ -314,22 +336,30 @@ class DualArmTab:
             title, body, color="red" if error else "blue", auto_close_seconds=None if error else 6.0
         )
 
-    def inputs(self) -> DualArmInputs:
-        """The values shown in the GUI (not yet validated)."""
-        return DualArmInputs(
-            mass_kg=self.i_mass.value,
-            stiffness_N_m=self.i_k.value,
-            period_ms=self.i_T.value,
-            vmax_m_s=self.i_v.value,
-            model_error_pct=self.i_err.value,
-            control=self.i_ctrl.value,
-        )
+    def inputs(self, typing: str | None = None) -> DualArmInputs:
+        """The values shown in the GUI (not yet validated), with the value in force for an input
+        whose refused value waits for its pause (``typing``: the input typed into, as shown)."""
+        values = {
+            attr: getattr(self._in_force, attr)
+            if key != typing and self.settle.pending([key])
+            else getattr(self, key).value
+            for key, attr in INPUT_FIELDS.items()
+        }
+        return DualArmInputs(**values)
+
+    def _restore(self, key: str) -> None:
+        """The value in force back into input ``key`` (its on_update skips Python's writes)."""
+        getattr(self, key).value = getattr(self._in_force, INPUT_FIELDS[key])
 
     # =========================================================================================
     # single run
     # =========================================================================================
-    def _submit(self) -> None:
-        params = self.inputs().to_params()  # raises DualArmInputError: the last result stays
+    def _submit(self, typing: str | None = None) -> None:
+        inputs = self.inputs(typing)
+        params = inputs.to_params()  # raises DualArmInputError: the last result stays
+        if inputs == self._in_force and self.worker.generation > 0:
+            return  # (e.g. typed back to the value in force)
+        self._in_force = inputs
         self.worker.submit(params)
         self.status.content = self._status_html(self._shown_gen(), "running", True)
 
@@ -525,6 +555,7 @@ class DualArmTab:
 
     def close(self) -> None:
         self._closed = True
+        self.settle.close()
         self._playing.set()
         self.worker.close(timeout=0.5)
         self.study_worker.close(timeout=0.5)

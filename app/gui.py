@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import html
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ from .dualarm_tab import DualArmTab
 from .pacer import Pacer
 from .plots import PlotPanel
 from .scene import SPHERE, SceneView
+from .settle import Action, Settle
 from .state import (
     END_CONDITIONS,
     MICRO_MODES,
@@ -49,6 +51,28 @@ CONTOURS_DIR = ASSETS_DIR / "contours"
 DEFAULT_CONTOUR = CONTOURS_DIR / "paper_fig2.csv"
 RESULT_STATUSES = ("ok", "field")  # results that carry a simulation to show
 EXPORT_WAIT_S = 60.0
+USER_ERRORS = (ContourError, DesignFileError, mk.KnotError, ValueError)  # → a notification
+PLACEMENT_FIELDS = ("pl_offset", "pl_rot", "pl_scale")
+PARAM_FIELDS = {  # parameter input → the Params field it shows (typed ones settle, see app.settle)
+    "p_speed": "speed_cap_m_s",
+    "p_nocap": "speed_cap_m_s",  # (checked: None)
+    "p_planner": "planner",
+    "p_alpha": "alpha",
+    "p_tau": "tau_limit_Nm",
+    "p_kp": "kp",
+    "p_kv": "kv",
+    "p_tmac": "macro_period_ms",
+    "p_tmic": "micro_period_ms",
+    "p_split": "split",
+    "p_method": "split_method",
+    "p_cutoff": "lowpass_cutoff_mm",
+    "p_galvo": "galvo_feedback",
+    "p_end": "end",
+    "p_micro": "micro_mode",
+    "p_volt": "voltage_limit",
+    "p_enc": "encoder_quantization",
+    "p_grid": "grid_step_mm",
+}
 
 
 def example_files() -> list[Path]:
@@ -143,8 +167,10 @@ class DesignerTab:
         self.robot = robot
         self.max_upload_bytes = max_upload_bytes
         self._lock = threading.RLock()
+        self._tls = threading.local()  # .syncing: this thread writes handle values (see _sync)
         self._state_gen = 0
-        self._syncing = False  # True while Python writes handle values (skip on_update)
+        # typed values: applied at once, refused or clamped ones spoken of once typing pauses
+        self.settle = Settle(name=f"mm-settle-{client.client_id}")
         self._baseline_cache: tuple[Any, Any] | None = None
         self._shown: Outcome | None = None
         self._playing = False
@@ -318,39 +344,24 @@ class DesignerTab:
     def _wire(self) -> None:
         self.example.on_update(self._guard(self._on_example))
         self.upload.on_upload(self._guard(self._on_upload))
-        for h in (self.pl_offset, self.pl_rot, self.pl_scale):
-            h.on_update(self._guard(self._on_placement))
+        for key in PLACEMENT_FIELDS:
+            getattr(self, key).on_update(
+                self._typed(key, lambda key=key: self._on_placement(typing=key))
+            )
         self.draw_mode.on_update(self._guard(self._on_draw_mode))
         self.draw_undo.on_click(self._guard(lambda _e: self._draw_edit("undo")))
         self.draw_open.on_click(self._guard(lambda _e: self._draw_edit("open")))
         self.draw_close.on_click(self._guard(lambda _e: self._draw_edit("close")))
         self.draw_clear.on_click(self._guard(lambda _e: self._draw_edit("clear")))
         self.knot_sel.on_update(self._guard(lambda _e: self._sync_knot_input()))
-        self.knot_s.on_update(self._guard(self._on_knot_typed))
+        self.knot_s.on_update(self._typed("knot_s", self._on_knot_typed, self._sync_knot_input))
         self.knot_add.on_click(self._guard(self._on_knot_add))
         self.knot_remove.on_click(self._guard(self._on_knot_remove))
         self.knot_auto.on_click(self._guard(self._on_knot_auto))
-        for h in (
-            self.p_speed,
-            self.p_nocap,
-            self.p_planner,
-            self.p_alpha,
-            self.p_tau,
-            self.p_kp,
-            self.p_kv,
-            self.p_tmac,
-            self.p_tmic,
-            self.p_split,
-            self.p_method,
-            self.p_cutoff,
-            self.p_galvo,
-            self.p_end,
-            self.p_micro,
-            self.p_volt,
-            self.p_enc,
-            self.p_grid,
-        ):
-            h.on_update(self._guard(self._on_params))
+        for key in PARAM_FIELDS:
+            getattr(self, key).on_update(
+                self._typed(key, lambda key=key: self._on_params(typing=key))
+            )
         self.a_speed.on_click(self._guard(lambda _e: self._run_analysis("speed")))
         self.a_mc.on_click(self._guard(lambda _e: self._run_analysis("mc")))
         self.a_cancel.on_click(self._guard(lambda _e: self._cancel_analysis()))
@@ -373,18 +384,63 @@ class DesignerTab:
                 return
             try:
                 fn(event)
-            except (ContourError, DesignFileError, mk.KnotError, ValueError) as exc:
+            except USER_ERRORS as exc:
                 self.notify("Cannot use that", str(exc), error=True)
 
         return cb
 
+    def _typed(self, key: str, apply, restore=None):
+        """The callback of an input the user types into (see app.settle): ``apply()`` uses the
+        value at once or raises; a refused value is named once the input has been quiet for the
+        pause, and ``restore()`` (default: the value in force) goes back into the input."""
+        return self.settle.field(
+            key,
+            apply,
+            restore or (lambda: self._restore(key)),
+            lambda title, body: self.notify(title, body, error=True),
+            errors=USER_ERRORS,
+            skip=lambda: self._syncing or self._closed,
+        )
+
+    def _in_force(self, key: str) -> Any:
+        """What input ``key`` shows for the design in force."""
+        if key in PARAM_FIELDS:
+            p = self.state.params
+            if key == "p_nocap":
+                return p.speed_cap_m_s is None
+            if key == "p_speed":
+                return p.speed_cap_m_s or self.p_speed.value
+            return getattr(p, PARAM_FIELDS[key])
+        pl = self.state.placement
+        if key in PLACEMENT_FIELDS and pl is not None and pl.offset_mm is not None:
+            return {"pl_offset": pl.offset_mm, "pl_rot": pl.rotation_deg, "pl_scale": pl.scale}[key]
+        return getattr(self, key).value
+
+    def _input(self, key: str, typing: str | None = None) -> Any:
+        """The value of input ``key`` to use: what it shows, or the value in force while a refused
+        value waits there for its pause (``typing``: the input being typed, taken as shown)."""
+        if key != typing and self.settle.pending([key]):
+            return self._in_force(key)
+        return getattr(self, key).value
+
+    def _restore(self, key: str) -> None:
+        with self._sync():
+            getattr(self, key).value = self._in_force(key)
+
+    @property
+    def _syncing(self) -> bool:
+        """True while this thread writes handle values (viser then calls on_update at once, in
+        the writing thread: those calls are skipped). Per thread, so a user's change handled on
+        another thread at the same moment still counts."""
+        return getattr(self._tls, "syncing", False)
+
     @contextlib.contextmanager
     def _sync(self):
-        prev, self._syncing = self._syncing, True
+        prev, self._tls.syncing = self._syncing, True
         try:
             yield
         finally:
-            self._syncing = prev
+            self._tls.syncing = prev
 
     def _sent(self) -> bool:
         """True once every message queued for this tab has been taken for sending (viser
@@ -414,13 +470,15 @@ class DesignerTab:
     def _shown_gen(self) -> int:
         return 0 if self.worker.last_result is None else self.worker.last_result.generation
 
-    def _contour_changed(self) -> None:
-        """New contour: draw it, auto-place knots on the next run."""
+    def _contour_changed(self, *, show_placement: bool = True) -> None:
+        """New contour: draw it, auto-place knots on the next run. ``show_placement`` False: the
+        placement came from its inputs (typed: never written back while typing)."""
         st = self.state
         self.scene.show_contour(st.contour)
         with self._sync():
             self.pl_folder.visible = st.source.placeable
-            if st.placement is not None and st.placement.offset_mm is not None:
+            if show_placement and st.placement is not None and st.placement.offset_mm is not None:
+                self.settle.cancel(*PLACEMENT_FIELDS)
                 self.pl_offset.value = st.placement.offset_mm
                 self.pl_rot.value = st.placement.rotation_deg
                 self.pl_scale.value = st.placement.scale
@@ -463,49 +521,52 @@ class DesignerTab:
                 f"{self.max_upload_bytes / 1e6:g} MB)"
             )
 
-    def _on_placement(self, _e: Any) -> None:
+    def _on_placement(self, typing: str | None = None) -> None:
+        """The placement inputs' values (``typing``: the one typed into) → a placed contour, or
+        ContourError naming why it cannot be used (the design in force stays)."""
         st = self.state
         if not st.source.placeable:
             return
         pl = Placement(
-            tuple(self.pl_offset.value), float(self.pl_rot.value), float(self.pl_scale.value)
+            tuple(self._input("pl_offset", typing)),
+            float(self._input("pl_rot", typing)),
+            float(self._input("pl_scale", typing)),
         )
         contour, pl, _, _ = load_source(st.source.data, st.source.filename, pl, self.robot)
-        try:
-            self._check_geometry(contour)
-        except ContourError:
-            if st.placement is not None and st.placement.offset_mm is not None:
-                with self._sync():  # put the fields back to the placement still in force
-                    self.pl_offset.value = st.placement.offset_mm
-                    self.pl_rot.value = st.placement.rotation_deg
-                    self.pl_scale.value = st.placement.scale
-            raise
+        self._check_geometry(contour)
+        if pl == st.placement and np.array_equal(contour.points, st.contour.points):
+            return  # (e.g. typed back to the value in force)
         self.state = st.replace(contour=contour, placement=pl)
-        self._contour_changed()
+        self._contour_changed(show_placement=False)
 
-    def _params_from_gui(self) -> Params:
+    def _params_from_gui(self, typing: str | None = None) -> Params:
+        def v(key: str) -> Any:
+            return self._input(key, typing)
+
         return Params(
-            speed_cap_m_s=None if self.p_nocap.value else float(self.p_speed.value),
-            planner=str(self.p_planner.value),
-            alpha=float(self.p_alpha.value),
-            tau_limit_Nm=tuple(float(v) for v in self.p_tau.value),  # type: ignore[arg-type]
-            kp=tuple(float(v) for v in self.p_kp.value),  # type: ignore[arg-type]
-            kv=tuple(float(v) for v in self.p_kv.value),  # type: ignore[arg-type]
-            macro_period_ms=float(self.p_tmac.value),
-            micro_period_ms=float(self.p_tmic.value),
-            split=bool(self.p_split.value),
-            end=str(self.p_end.value),
-            grid_step_mm=float(self.p_grid.value),
-            micro_mode=str(self.p_micro.value),
-            voltage_limit=bool(self.p_volt.value),
-            encoder_quantization=bool(self.p_enc.value),
-            split_method=str(self.p_method.value),
-            lowpass_cutoff_mm=float(self.p_cutoff.value or 0.0),
-            galvo_feedback=bool(self.p_galvo.value),
+            speed_cap_m_s=None if v("p_nocap") else float(v("p_speed")),
+            planner=str(v("p_planner")),
+            alpha=float(v("p_alpha")),
+            tau_limit_Nm=tuple(float(x) for x in v("p_tau")),  # type: ignore[arg-type]
+            kp=tuple(float(x) for x in v("p_kp")),  # type: ignore[arg-type]
+            kv=tuple(float(x) for x in v("p_kv")),  # type: ignore[arg-type]
+            macro_period_ms=float(v("p_tmac")),
+            micro_period_ms=float(v("p_tmic")),
+            split=bool(v("p_split")),
+            end=str(v("p_end")),
+            grid_step_mm=float(v("p_grid")),
+            micro_mode=str(v("p_micro")),
+            voltage_limit=bool(v("p_volt")),
+            encoder_quantization=bool(v("p_enc")),
+            split_method=str(v("p_method")),
+            lowpass_cutoff_mm=float(v("p_cutoff") or 0.0),
+            galvo_feedback=bool(v("p_galvo")),
         ).validate()
 
-    def _on_params(self, _e: Any) -> None:
-        params = self._params_from_gui()
+    def _on_params(self, _e: Any = None, *, typing: str | None = None) -> None:
+        params = self._params_from_gui(typing)
+        if params == self.state.params:
+            return  # (e.g. typed back to the value in force)
         params.robot(self.robot)  # raises ValueError naming a bad value
         method_changed = params.split_method != self.state.params.split_method
         self._set_state(self.state.replace(params=params))
@@ -515,26 +576,11 @@ class DesignerTab:
             self._result_knots = None
             self._rebuild_knot_handles()
 
-    def _params_to_gui(self, p: Params) -> None:
-        with self._sync():
-            self.p_speed.value = p.speed_cap_m_s or self.p_speed.value
-            self.p_nocap.value = p.speed_cap_m_s is None
-            self.p_planner.value = p.planner
-            self.p_alpha.value = p.alpha
-            self.p_tau.value = p.tau_limit_Nm
-            self.p_kp.value = p.kp
-            self.p_kv.value = p.kv
-            self.p_tmac.value = p.macro_period_ms
-            self.p_tmic.value = p.micro_period_ms
-            self.p_split.value = p.split
-            self.p_end.value = p.end
-            self.p_micro.value = p.micro_mode
-            self.p_volt.value = p.voltage_limit
-            self.p_enc.value = p.encoder_quantization
-            self.p_grid.value = p.grid_step_mm
-            self.p_method.value = p.split_method
-            self.p_cutoff.value = p.lowpass_cutoff_mm
-            self.p_galvo.value = p.galvo_feedback
+    def _params_to_gui(self) -> None:
+        """Show the parameters in force (the state's) in every parameter input."""
+        self.settle.cancel(*PARAM_FIELDS)
+        for key in PARAM_FIELDS:
+            self._restore(key)
 
     # --- knots -------------------------------------------------------------------------------
     def _knots(self) -> list[float] | None:
@@ -560,17 +606,55 @@ class DesignerTab:
             self.pacer.submit("knots", self._place_knot_handles)
         return s
 
-    def _on_knot_typed(self, _e: Any) -> None:
-        s = self._move_knot(self._selected_knot(), float(self.knot_s.value) * 1e-3)
-        with self._sync():
-            self.knot_s.value = round(s * 1e3, 4)
+    def _on_knot_typed(self) -> Action | None:
+        """The typed s of the selected knot, applied at once (kept between its neighbours). A
+        kept value is written into the input and said so once the typing pauses (the returned
+        action, see app.settle); an end knot or no knots yet raise KnotError."""
+        ks = self._knots()
+        i = self._selected_knot()
+        typed_mm = float(self.knot_s.value)
+        if ks is None:
+            raise mk.KnotError("the knots are still being placed: type s again once they show")
+        if not 0 < i < len(ks) - 1:
+            raise mk.KnotError(
+                f"knot {i + 1} is an end of the contour: the ends are always knots and stay put"
+            )
+        if not math.isfinite(typed_mm):
+            raise mk.KnotError(f"knot {i + 1}: s must be a finite number of mm")
+        s = float(mk.move_knot(ks, i, typed_mm * 1e-3)[i])
+        if s != ks[i]:
+            self._move_knot(i, s)
+        if abs(s * 1e3 - typed_mm) < 5e-5:  # as typed (to the input's 4 decimals)
+            return None
+        lo, hi = ks[i - 1], ks[i + 1]
+
+        def kept() -> None:
+            now = self._knots()
+            if now is None or len(now) != len(ks) or self._selected_knot() != i:
+                return  # the knots changed since (their input was rewritten then)
+            with self._sync():
+                self.knot_s.value = round(now[i] * 1e3, 4)
+            self.notify(
+                "Knot kept between its neighbours",
+                f"knot {i + 1} stays between knot {i} (s = {_mm(lo)}) and knot {i + 2} "
+                f"(s = {_mm(hi)}), at least {mk.MIN_GAP_M * 1e3:g} mm from each: "
+                f"s = {typed_mm:.6g} mm was kept at {_mm(now[i])}",
+            )
+
+        return kept
 
     def _on_knot_add(self, _e: Any) -> None:
         ks = self._knots()
         if ks is None:
             return
         i = min(max(self._selected_knot(), 0), len(ks) - 2)  # add after the selected knot
-        self._set_state(self.state.with_knots(mk.insert_knot(ks, 0.5 * (ks[i] + ks[i + 1]))))
+        a, b = ks[i], ks[i + 1]
+        if b - a < 2 * mk.MIN_GAP_M:
+            raise mk.KnotError(
+                f"no room for a knot between knot {i + 1} (s = {_mm(a)}) and knot {i + 2} "
+                f"(s = {_mm(b)}): a new knot keeps at least {mk.MIN_GAP_M * 1e3:g} mm from each"
+            )
+        self._set_state(self.state.with_knots(mk.insert_knot(ks, 0.5 * (a + b))))
         self._rebuild_knot_handles(select=i + 1)
 
     def _on_knot_remove(self, _e: Any) -> None:
@@ -578,6 +662,13 @@ class DesignerTab:
         i = self._selected_knot()
         if ks is None:
             return
+        if not 0 <= i < len(ks):
+            raise mk.KnotError(f"there is no knot {i + 1}: the knots are 1 to {len(ks)}")
+        if i in (0, len(ks) - 1):
+            raise mk.KnotError(
+                f"knot {i + 1} is an end of the contour: the ends are always knots and cannot "
+                "be removed"
+            )
         new = mk.remove_knot(ks, i)
         self._set_state(self.state.with_knots(new))
         self._rebuild_knot_handles(select=min(i, len(new) - 2))
@@ -587,8 +678,10 @@ class DesignerTab:
         self._rebuild_knot_handles()
 
     def _sync_knot_input(self) -> None:
+        """Show the selected knot's s in force (a value typed there and not yet settled goes)."""
         ks = self._knots()
         i = self._selected_knot()
+        self.settle.cancel("knot_s")
         with self._sync():
             if ks is not None and 0 <= i < len(ks):
                 self.knot_s.value = round(ks[i] * 1e3, 4)
@@ -708,6 +801,7 @@ class DesignerTab:
                 self.pacer.submit(f"dot{i}", move_dot)
                 if event.phase == "end":  # snap the gizmo back onto the contour
                     self.pacer.submit(f"gizmo{i}", lambda p=p: setattr(h, "position", p))
+                self.settle.cancel("knot_s")  # the drag sets s: nothing typed is left to say
                 with self._sync():
                     self.knot_sel.value = str(i + 1)
                     self.knot_s.value = round(s_new * 1e3, 4)
@@ -816,8 +910,9 @@ class DesignerTab:
         f = self.load.value
         self._check_size(f.name, f.content)
         st = DesignState.from_json(f.content)
+        self.settle.clear()  # the whole design is replaced: nothing typed is left to say
         self.state = st
-        self._params_to_gui(st.params)
+        self._params_to_gui()
         self.scene.show_contour(st.contour)
         with self._sync():
             self.pl_folder.visible = st.source.placeable
@@ -1031,12 +1126,13 @@ class DesignerTab:
         r = self._found_speed
         if r is None or r.status == "infeasible":
             raise ValueError("no speed found yet: press Find max speed first")
+        self.settle.cancel("p_nocap", "p_speed")
         with self._sync():
             self.p_nocap.value = r.speed_m_s is None
             if r.speed_m_s is not None:
                 self.p_speed.value = round(float(r.speed_m_s), 4)
         self.a_apply.disabled = True
-        self._on_params(None)
+        self._on_params()
 
     def _show_failure(self, gen: int, status: str, message: str) -> None:
         self.progress.visible = False
@@ -1086,6 +1182,7 @@ class DesignerTab:
 
     def close(self) -> None:
         self._closed = True
+        self.settle.close()
         req = self._analysis_req
         if req is not None:
             req.cancel.set()  # the analysis thread stops at its next check
@@ -1093,6 +1190,11 @@ class DesignerTab:
         self.analysis.close(timeout=0.5)
         self.pacer.close(timeout=0.5)
         self.dualarm.close()
+
+
+def _mm(s_m: float) -> str:
+    """An arc length for the user: in mm, to the 0.1 mm the knot input shows."""
+    return f"{s_m * 1e3:.1f} mm"
 
 
 def summary_markdown(s: dict, baseline: Any | None) -> str:

@@ -104,12 +104,16 @@ def test_export_csv_has_the_core_columns(dpage):
 
 def test_bad_value_is_a_notification_and_the_result_stays(dpage):
     before = wait_da(dpage, 0)
+    vmax = dpage.get_by_label("Vmax (m/s)", exact=True)
+    shown = vmax.input_value()
     set_number(dpage, "Vmax (m/s)", 0.01)  # too slow for lift + turn in 2 s
+    # named once the typing has paused, and the input goes back to the value in force
     dpage.get_by_text("Cannot use that").first.wait_for(timeout=TIMEOUT_MS)
+    dpage.wait_for_function(
+        "([e, v]) => e.value === v", arg=[vmax.element_handle(), shown], timeout=10_000
+    )
     dpage.wait_for_timeout(500)
     assert da_status(dpage) == before
-    set_number(dpage, "Vmax (m/s)", 0.065)
-    wait_da(dpage, int(before["gen"]))
 
 
 def test_study_runs_on_demand_and_cancels(dpage):
