@@ -153,6 +153,20 @@ class Outcome:
     state_gen: int
 
 
+def contour_label(st: Any) -> str:
+    """What the design is running on: the Example dropdown keeps its last choice after an upload,
+    a drawing or a loaded design, so the name and size are shown here."""
+    c, src = st.contour, st.source
+    where = {"asset": "example", "csv": "uploaded", "svg": "uploaded", "dxf": "uploaded",
+             "drawn": "drawn", "design": "from a design file"}.get(src.kind, src.kind)  # fmt: skip
+    name = "drawn contour" if src.kind == "drawn" else (src.filename or c.name or "contour")
+    shape = "closed" if c.closed else "open"
+    return (
+        f"Contour: **{html.escape(name)}** ({where}; {shape}, {len(c.points)} points, "
+        f"{c.length * 1e3:.1f} mm)"
+    )
+
+
 class DesignerTab:
     """Everything one browser tab owns."""
 
@@ -236,6 +250,7 @@ class DesignerTab:
         with gui.add_folder("Contour"):
             names = [p.name for p in example_files()]
             self.example = gui.add_dropdown("Example", names, initial_value=DEFAULT_CONTOUR.name)
+            self.contour_info = gui.add_markdown(contour_label(self.state))
             self.upload = gui.add_upload_button(
                 "Upload contour",
                 icon=viser.Icon.UPLOAD,
@@ -368,9 +383,7 @@ class DesignerTab:
         self.a_apply.on_click(self._guard(self._on_apply_speed))
         self.play.on_click(lambda _e: setattr(self, "_playing", True))
         self.pause.on_click(lambda _e: setattr(self, "_playing", False))
-        self.time.on_update(
-            lambda _e: None if self._syncing else self.scene.pose_at(self.time.value)
-        )
+        self.time.on_update(lambda _e: self._on_time())
         self.export_traj.on_click(self._guard(lambda _e: self._export("trajectory")))
         self.export_sim.on_click(self._guard(lambda _e: self._export("simulation")))
         self.save.on_click(self._guard(self._on_save))
@@ -476,6 +489,7 @@ class DesignerTab:
         st = self.state
         self.scene.show_contour(st.contour)
         with self._sync():
+            self.contour_info.content = contour_label(st)
             self.pl_folder.visible = st.source.placeable
             if show_placement and st.placement is not None and st.placement.offset_mm is not None:
                 self.settle.cancel(*PLACEMENT_FIELDS)
@@ -1170,6 +1184,7 @@ class DesignerTab:
             now = time.monotonic()
             dt, last = now - last, now
             if not self._playing or self.scene.duration <= 0:
+                self.plots.flush_mark()  # the dot lands where playing or dragging stopped
                 continue
             rate = float(self.rate.value.rstrip("x"))
             t = self.time.value + dt * rate
@@ -1179,6 +1194,12 @@ class DesignerTab:
                 self.time.value = t
             except Exception:
                 return
+
+    def _on_time(self) -> None:
+        t = float(self.time.value)
+        self.plots.mark(t)  # the spot-error chart's dot follows the animation (throttled)
+        if not self._syncing:
+            self.scene.pose_at(t)
 
     def close(self) -> None:
         self._closed = True

@@ -79,6 +79,7 @@ class PlotPanel:
         self._err: tuple | None = None  # (grid, split, unsplit) last shown
         self._mark_t = 0.0
         self._mark_sent = 0.0
+        self._mark_shown = 0.0
         self.torque = gui.add_uplot(
             data=(np.zeros(2),) + (np.zeros(2),) * 6,
             series=(
@@ -158,9 +159,16 @@ class PlotPanel:
         self._send_error()
         return True
 
+    def flush_mark(self) -> bool:
+        """Send the dot if the last ``mark`` was held back by the throttle."""
+        if self._err is None or self._mark_t == self._mark_shown:
+            return False
+        return self.mark(self._mark_t, force=True)
+
     def _send_error(self) -> None:
         assert self._err is not None
         grid, a, b = self._err
+        self._mark_shown = self._mark_t
         self.error.data = (grid, a, b, marker(grid, a, b, self._mark_t))
 
     @staticmethod

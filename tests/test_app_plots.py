@@ -91,3 +91,15 @@ def test_mark_is_throttled_unless_forced():
     assert len(sent) == 3 and all(len(d) == 4 for d in sent)
     grid, dot = sent[-1][0], sent[-1][3]
     assert abs(grid[int(np.argmax(np.isfinite(dot)))] - 0.9) <= 0.5 * (grid[1] - grid[0])
+
+
+def test_flush_mark_sends_the_held_back_position_once():
+    gui = SimpleNamespace(add_uplot=lambda **kw: SimpleNamespace())
+    panel = PlotPanel(gui)
+    panel._err = PlotPanel._error_data(run(1.0, 0.4, n=50), run(1.0, 6.0, n=50), True)
+    panel.error = SimpleNamespace()
+    assert panel.mark(0.2, now=10.0)
+    assert not panel.mark(0.6, now=10.01)  # throttled: the dot is still at 0.2
+    assert panel.flush_mark() and not panel.flush_mark()  # once, then nothing is pending
+    grid, dot = panel.error.data[0], panel.error.data[3]
+    assert abs(grid[int(np.argmax(np.isfinite(dot)))] - 0.6) <= grid[1] - grid[0]

@@ -124,3 +124,19 @@ def test_bad_new_parameters_name_the_problem(key, value, message):
     d["params"][key] = value
     with pytest.raises(DesignFileError, match=message):
         DesignState.from_json(json.dumps(d))
+
+
+def test_contour_label_names_what_is_shown():
+    """QA: after an upload the Example dropdown still names the old file; the label does not."""
+    from types import SimpleNamespace
+
+    from app.gui import contour_label
+    from app.state import Source
+    from mmlib.contour import Contour
+
+    c = Contour(np.array([[0.9, 0.0], [1.0, 0.0], [1.0, 0.1]]), closed=False, name="tri")
+    up = contour_label(SimpleNamespace(contour=c, source=Source("svg", "part<1>.svg")))
+    assert "part&lt;1&gt;.svg" in up and "uploaded" in up and "3 points" in up
+    assert "200.0 mm" in up and "open" in up
+    drawn = contour_label(SimpleNamespace(contour=c, source=Source("drawn", "drawn")))
+    assert "drawn contour" in drawn and "(drawn;" in drawn
