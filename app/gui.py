@@ -227,9 +227,7 @@ class DesignerTab:
         self.pacer = Pacer(
             hold=lambda: self.worker.busy, ready=self._sent, name=f"mm-pacer-{client.client_id}"
         )
-        client.camera.position = (0.9, -0.9, 1.3)
-        client.camera.look_at = (0.9, -0.05, 0.0)
-        client.camera.up_direction = (0.0, 0.0, 1.0)
+        self._frame_cell()
         self._contour_changed()
         self._anim = threading.Thread(target=self._animate, daemon=True, name="mm-anim")
         self._anim.start()
@@ -251,6 +249,9 @@ class DesignerTab:
             names = [p.name for p in example_files()]
             self.example = gui.add_dropdown("Example", names, initial_value=DEFAULT_CONTOUR.name)
             self.contour_info = gui.add_markdown(contour_label(self.state))
+            self.view_btns = gui.add_button_group(
+                "View", ("Frame contour", "Whole cell"), hint="point the 3D camera"
+            )
             self.upload = gui.add_upload_button(
                 "Upload contour",
                 icon=viser.Icon.UPLOAD,
@@ -381,6 +382,11 @@ class DesignerTab:
         self.a_mc.on_click(self._guard(lambda _e: self._run_analysis("mc")))
         self.a_cancel.on_click(self._guard(lambda _e: self._cancel_analysis()))
         self.a_apply.on_click(self._guard(self._on_apply_speed))
+        self.view_btns.on_click(
+            lambda e: (
+                self._frame_contour() if e.target.value == "Frame contour" else self._frame_cell()
+            )
+        )
         self.play.on_click(lambda _e: setattr(self, "_playing", True))
         self.pause.on_click(lambda _e: setattr(self, "_playing", False))
         self.time.on_update(lambda _e: self._on_time())
@@ -523,6 +529,7 @@ class DesignerTab:
         src = Source(ext, f.name, f.content if ext != "csv" else b"")
         self.state = self.state.replace(contour=contour, source=src, placement=pl)
         self._contour_changed()
+        self._frame_contour()  # an upload may be a few mm across: show it
         msg = f"{len(contour.points)} points, {contour.length * 1e3:.1f} mm"
         if notes:
             msg += " — " + "; ".join(notes)
@@ -1194,6 +1201,25 @@ class DesignerTab:
                 self.time.value = t
             except Exception:
                 return
+
+    def _frame_cell(self) -> None:
+        """The start view: base, arm and the reference contour's region, from the front."""
+        cam = self.client.camera
+        cam.position, cam.look_at = (0.9, -0.9, 1.3), (0.9, -0.05, 0.0)
+        cam.up_direction = (0.0, 0.0, 1.0)
+
+    def _frame_contour(self) -> None:
+        """Look at the contour's bounding box from the start view's direction, at a distance that
+        fits it in a 60° field of view with some arm around it."""
+        pts = self.state.contour.points
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        c = 0.5 * (lo + hi)
+        d = max(1.6 * float(np.hypot(*(hi - lo))), 0.25)  # m from the look-at point
+        u = np.array([0.0, -0.85, 1.3]) / np.hypot(0.85, 1.3)  # the start view's direction
+        cam = self.client.camera  # position first: viser's position setter shifts look_at
+        cam.position = tuple(float(v) for v in (c[0] + d * u[0], c[1] + d * u[1], d * u[2]))
+        cam.look_at = (float(c[0]), float(c[1]), 0.0)
+        cam.up_direction = (0.0, 0.0, 1.0)
 
     def _on_time(self) -> None:
         t = float(self.time.value)

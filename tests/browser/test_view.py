@@ -1,0 +1,62 @@
+"""The 3D view follows the contour: an upload frames it, and the View buttons frame the contour or
+the whole cell — checked in the browser's own camera reports, not the server's copy."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from .harness import only_tab, status, wait_result, wait_until
+
+pytestmark = pytest.mark.browser
+
+# a 60 mm triangle at the far side of the work zone (QA: small drawings were a few pixels wide)
+TRI_CSV = b"x_mm,y_mm\n1000,200\n1060,200\n1030,250\n"
+
+
+def reports(client):
+    """Collect the browser's camera messages for this tab (look_at, position)."""
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+    lock = threading.Lock()
+
+    async def on_report(c) -> None:
+        with lock:
+            seen.append((np.array(c.look_at, float), np.array(c.position, float)))
+
+    client.camera.on_update(on_report)
+    return seen
+
+
+def wait_look_at(seen, target, what: str) -> np.ndarray:
+    box = {}
+
+    def near() -> bool:
+        for look, pos in reversed(list(seen)):
+            if np.linalg.norm(look[:2] - target) < 2e-3:
+                box["pos"] = pos
+                return True
+        return False
+
+    wait_until(near, 60.0, what)
+    return box["pos"]
+
+
+def test_upload_frames_the_contour_and_view_buttons_move_the_camera(server, page):
+    tab = only_tab(server)
+    seen = reports(tab.client)
+    before = status(page)
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "tri.csv", "mimeType": "text/csv", "buffer": TRI_CSV}]
+    )
+    wait_result(page, int(before["gen"]))
+    centre = np.array([1.030, 0.225])
+    pos = wait_look_at(seen, centre, "the browser's camera to look at the uploaded contour")
+    dist = float(np.linalg.norm(pos - np.array([*centre, 0.0])))
+    assert 0.2 < dist < 0.4  # close: the 60 mm part fills a good share of the view
+    assert page.get_by_text("tri.csv").first.is_visible()  # the contour label names it
+    page.get_by_role("button", name="Whole cell").click()
+    wait_look_at(seen, np.array([0.9, -0.05]), "the whole-cell view")
+    page.get_by_role("button", name="Frame contour").click()
+    wait_look_at(seen, centre, "the contour view again")
