@@ -259,6 +259,7 @@ def test_soak_200_recomputes_no_thread_or_memory_leak(server, page):
     assert elapsed < 180
     assert threads1 <= threads0
     assert rss1 < 1.10 * rss0
-    st = wait_result(page, 0)
-    assert int(st["gen"]) == tab.worker.generation  # the browser kept up with the last one
+    # the browser shows the last result (it may still be on its way: wait for it, not for any)
+    st = wait_result(page, tab.worker.generation - 1)
+    assert int(st["gen"]) == tab.worker.generation
     assert np.isfinite(float(st["maxErrMm"]))
