@@ -153,12 +153,14 @@ class Outcome:
     state_gen: int
 
 
-def contour_label(st: Any) -> str:
+def contour_label(st: Any, example: bool = False) -> str:
     """What the design is running on: the Example dropdown keeps its last choice after an upload,
-    a drawing or a loaded design, so the name and size are shown here."""
+    a drawing or a loaded design, so the name and size are shown here (``example``: an SVG or DXF
+    picked from the examples, whose source kind is the file type)."""
     c, src = st.contour, st.source
-    where = {"asset": "example", "csv": "uploaded", "svg": "uploaded", "dxf": "uploaded",
-             "drawn": "drawn", "design": "from a design file"}.get(src.kind, src.kind)  # fmt: skip
+    kinds = {"asset": "example", "csv": "uploaded", "svg": "uploaded", "dxf": "uploaded",
+             "drawn": "drawn", "design": "from a design file"}  # fmt: skip
+    where = "example" if example else kinds.get(src.kind, src.kind)
     name = "drawn contour" if src.kind == "drawn" else (src.filename or c.name or "contour")
     shape = "closed" if c.closed else "open"
     return (
@@ -189,6 +191,7 @@ class DesignerTab:
         self._shown: Outcome | None = None
         self._playing = False
         self._closed = False
+        self._from_example = True  # the contour shown is one of the examples
         self._draw_points: list[tuple[float, float]] = []
         self._knot_handles: list[Any] = []
         self._knot_dots: list[Any] = []
@@ -248,7 +251,7 @@ class DesignerTab:
         with gui.add_folder("Contour"):
             names = [p.name for p in example_files()]
             self.example = gui.add_dropdown("Example", names, initial_value=DEFAULT_CONTOUR.name)
-            self.contour_info = gui.add_markdown(contour_label(self.state))
+            self.contour_info = gui.add_markdown(contour_label(self.state, True))
             self.view_btns = gui.add_button_group(
                 "View", ("Frame contour", "Whole cell"), hint="point the 3D camera"
             )
@@ -412,6 +415,7 @@ class DesignerTab:
         """The callback of an input the user types into (see app.settle): ``apply()`` uses the
         value at once or raises; a refused value is named once the input has been quiet for the
         pause, and ``restore()`` (default: the value in force) goes back into the input."""
+        undo = key in PLACEMENT_FIELDS or key in PARAM_FIELDS
         return self.settle.field(
             key,
             apply,
@@ -419,7 +423,21 @@ class DesignerTab:
             lambda title, body: self.notify(title, body, error=True),
             errors=USER_ERRORS,
             skip=lambda: self._syncing or self._closed,
+            snapshot=(lambda: self.state) if undo else None,
+            revert=(lambda st: self._revert(key, st)) if undo else None,
         )
+
+    def _revert(self, key: str, st: Any) -> None:
+        """A refused value ended a burst of typing: bring back the design from before it (a
+        valid prefix such as 150 of 1500 may have been applied on the way)."""
+        if st is not self.state:
+            if key in PLACEMENT_FIELDS:
+                self.state = st
+                self._contour_changed()  # contour, placement inputs and knots as they were
+            else:
+                self._set_state(st)
+                self._params_to_gui(st.params)
+        self._restore(key)
 
     def _in_force(self, key: str) -> Any:
         """What input ``key`` shows for the design in force."""
@@ -495,7 +513,7 @@ class DesignerTab:
         st = self.state
         self.scene.show_contour(st.contour)
         with self._sync():
-            self.contour_info.content = contour_label(st)
+            self.contour_info.content = contour_label(st, self._from_example)
             self.pl_folder.visible = st.source.placeable
             if show_placement and st.placement is not None and st.placement.offset_mm is not None:
                 self.settle.cancel(*PLACEMENT_FIELDS)
@@ -511,6 +529,7 @@ class DesignerTab:
         data = path.read_bytes()
         contour, pl, ext, _ = load_source(data, path.name, None, self.robot)
         src = Source(ext if ext != "csv" else "asset", path.name, data if ext != "csv" else b"")
+        self._from_example = True
         self.state = self.state.replace(contour=contour, source=src, placement=pl)
         self._contour_changed()
 
@@ -527,6 +546,7 @@ class DesignerTab:
         contour, pl, ext, notes = load_source(f.content, f.name, None, self.robot)
         self._check_geometry(contour)
         src = Source(ext, f.name, f.content if ext != "csv" else b"")
+        self._from_example = False
         self.state = self.state.replace(contour=contour, source=src, placement=pl)
         self._contour_changed()
         self._frame_contour()  # an upload may be a few mm across: show it
@@ -890,6 +910,7 @@ class DesignerTab:
             name="drawn",
         )
         self._check_geometry(contour)  # (the clicked points stay for an undo)
+        self._from_example = False
         self.state = self.state.replace(
             contour=contour, source=Source("drawn", "drawn"), placement=None
         )
@@ -933,9 +954,11 @@ class DesignerTab:
         st = DesignState.from_json(f.content)
         self.settle.clear()  # the whole design is replaced: nothing typed is left to say
         self.state = st
+        self._from_example = False
         self._params_to_gui()
         self.scene.show_contour(st.contour)
         with self._sync():
+            self.contour_info.content = contour_label(st)
             self.pl_folder.visible = st.source.placeable
             if st.placement is not None and st.placement.offset_mm is not None:
                 self.pl_offset.value = st.placement.offset_mm

@@ -81,6 +81,8 @@ class Settle:
         errors: tuple[type[BaseException], ...] = (ValueError,),
         skip: Callable[[], bool] = lambda: False,
         title: str = "Cannot use that",
+        snapshot: Callable[[], Any] | None = None,
+        revert: Callable[[Any], None] | None = None,
     ) -> Callable[[Any], None]:
         """The ``on_update`` callback of a typed field.
 
@@ -90,15 +92,24 @@ class Settle:
         it becomes ``restore()`` (the value in force back into the field) and one
         ``notify(title, message)`` naming the problem. Events caused by Python's own writes
         (viser calls on_update synchronously for those, without a client) and events while
-        ``skip()`` are ignored."""
+        ``skip()`` are ignored.
+
+        ``snapshot``/``revert``: typing ``1500`` passes through ``150``, which may be valid and
+        applied; if ``1500`` is then refused, ``revert(snapshot())`` taken at the burst's first
+        keystroke brings back the design from before the typing instead of leaving it on 150."""
+        burst: dict[str, Any] = {}  # the snapshot at the burst's first keystroke, its last time
 
         def once_quiet() -> None:
             # the other fields may have changed meanwhile: try the value again, then speak
             try:
                 after = apply()
             except errors as exc:
-                restore()
-                notify(title, str(exc))
+                if revert is not None and "state" in burst:
+                    revert(burst.pop("state"))
+                    notify(title, f"{exc} — the design from before the typing is back")
+                else:
+                    restore()
+                    notify(title, str(exc))
                 return
             if after is not None:
                 after()
@@ -112,7 +123,12 @@ class Settle:
         def cb(event: Any) -> None:
             if getattr(event, "client_id", None) is None or skip():
                 return
-            self.typed(key, attempt)
+            with self._cond:
+                now = self._clock()
+                if snapshot is not None and now - burst.get("t", -1e300) > self.pause_s:
+                    burst["state"] = snapshot()  # a new burst of keystrokes starts here
+                burst["t"] = now
+                self.typed(key, attempt)
 
         return cb
 

@@ -54,6 +54,12 @@ class Field:
 
         return clamped
 
+    def apply_reach(self):
+        """As the placement: values over 1000 are out of reach (refused)."""
+        if self.shown > 1000:
+            raise ValueError(f"{self.shown:g} mm is outside the arm's reach")
+        return self.apply()
+
     def restore(self) -> None:
         self.write(self.in_force)
 
@@ -248,3 +254,32 @@ def test_concurrent_keystrokes_and_the_timer_never_interleave():
     time.sleep(0.1)
     settle.close()
     assert inside["max"] == 1
+
+
+def test_a_refused_value_reverts_the_design_from_before_the_typing(fake):
+    """QA: typing 1500 over 984 passes 150 (valid, applied); when 1500 is refused, the design
+    goes back to 984, not to the prefix 150, and the message says so."""
+    settle, clock = fake
+    f = Field(settle, hi=1e9)
+    f.in_force = f.shown = 984.0
+    reverted: list[float] = []
+
+    def revert(state: float) -> None:
+        reverted.append(state)
+        f.in_force = state
+        f.write(state)
+
+    f.cb = settle.field("f", f.apply_reach, f.restore, f.notify, snapshot=lambda: f.in_force,
+                        revert=revert)  # fmt: skip
+    f.type(settle, clock, "1500")
+    assert f.applied[:2] == [1.0, 15.0] and 150.0 in f.applied  # prefixes applied at once
+    clock.t += SETTLE_S + 0.01
+    settle.poll()
+    assert reverted == [984.0] and f.in_force == 984.0 and f.shown == 984.0
+    assert len(f.notes) == 1 and "from before the typing" in f.notes[0][1]
+    # a later burst takes a new snapshot (the design in force then)
+    clock.t += 5.0
+    f.type(settle, clock, "700")
+    clock.t += SETTLE_S + 0.01
+    settle.poll()
+    assert f.in_force == 700.0 and len(f.notes) == 1
