@@ -140,3 +140,17 @@ def test_contour_label_names_what_is_shown():
     assert "200.0 mm" in up and "open" in up
     drawn = contour_label(SimpleNamespace(contour=c, source=Source("drawn", "drawn")))
     assert "drawn contour" in drawn and "(drawn;" in drawn
+
+
+def test_contour_label_of_an_example_drawing():
+    """QA: star.svg picked from the examples was labelled "uploaded" (its source kind is svg)."""
+    from types import SimpleNamespace
+
+    from app.gui import contour_label
+    from app.state import Source
+    from mmlib.contour import Contour
+
+    c = Contour(np.array([[0.9, 0.0], [1.0, 0.0], [1.0, 0.1]]), closed=True, name="star")
+    src = Source("svg", "star.svg", b"<svg/>")
+    assert "(example; closed" in contour_label(SimpleNamespace(contour=c, source=src), True)
+    assert "(uploaded; closed" in contour_label(SimpleNamespace(contour=c, source=src))
