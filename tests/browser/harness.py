@@ -86,6 +86,21 @@ def set_number(page: Page, label: str, value: float) -> None:
     inp.press("Enter")
 
 
+def choose(page: Page, label: str, option: str) -> None:
+    """Pick a dropdown option (retried: a re-render can close the list before the click)."""
+    box = page.get_by_label(label, exact=True)
+    opt = page.get_by_role("option", name=option, exact=True)
+    for _ in range(4):
+        box.scroll_into_view_if_needed()
+        box.click()
+        try:
+            opt.click(timeout=3_000)
+            return
+        except Exception:
+            page.keyboard.press("Escape")
+    raise AssertionError(f"could not choose {option!r} in {label!r}")
+
+
 def wait_until(cond, timeout_s: float = 30.0, what: str = "condition") -> None:
     """Poll a server-side condition (the tests run the designer in-process)."""
     deadline = time.monotonic() + timeout_s

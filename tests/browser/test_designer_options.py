@@ -7,24 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from .harness import idle, only_tab, status, wait_result, wait_until
+from .harness import choose, idle, only_tab, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
-
-
-def choose(page, label: str, option: str) -> None:
-    """Pick a dropdown option (retried: a re-render can close the list before the click)."""
-    box = page.get_by_label(label, exact=True)
-    opt = page.get_by_role("option", name=option, exact=True)
-    for _ in range(4):
-        box.scroll_into_view_if_needed()
-        box.click()
-        try:
-            opt.click(timeout=3_000)
-            return
-        except Exception:
-            page.keyboard.press("Escape")
-    raise AssertionError(f"could not choose {option!r} in {label!r}")
 
 
 def test_lowpass_split_and_galvo_loop(server, page):

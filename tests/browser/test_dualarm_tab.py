@@ -18,7 +18,7 @@ import pytest
 
 from mmlib.dualarm import CSV_COLUMNS
 
-from .harness import set_number
+from .harness import choose, set_number
 
 pytestmark = pytest.mark.browser
 
@@ -48,11 +48,6 @@ def wait_study(page, states: list[str], after_gen: int = 0, timeout_ms: int = TI
         timeout=timeout_ms,
     )
     return da_status(page, "#da-study-status")
-
-
-def choose(page, label: str, option: str) -> None:
-    page.get_by_label(label, exact=True).click()
-    page.get_by_role("option", name=option, exact=True).click()
 
 
 @pytest.fixture(scope="module")
