@@ -222,7 +222,7 @@ def simulate(
     max_abs, max_rel = float(np.max(abs_err[done])), float(np.max(rel_err[done]))
     sat_frac = float(np.mean(np.any(sat, axis=1)[done]))  # over the simulated samples
     track = done & (t >= params.startup_s)
-    rel_track = rel_err[track] if track.any() else np.array([np.nan])
+    rel_track = rel_err[track]  # empty when the run blew up within the start-up window
     stable = bool(
         completed
         and max_abs <= params.stable_err_limit_mm
@@ -241,8 +241,8 @@ def simulate(
         "stable": stable,
         "rms_rel_err_mm": _rms(rel_err[done]),
         "rms_abs_err_mm": _rms(abs_err[done]),
-        "tracking_rms_rel_err_mm": _rms(rel_track),
-        "tracking_max_rel_err_mm": float(np.max(rel_track)),
+        "tracking_rms_rel_err_mm": _rms(rel_track) if rel_track.size else None,
+        "tracking_max_rel_err_mm": float(np.max(rel_track)) if rel_track.size else None,
         "max_int_force_N": float(np.max(np.linalg.norm(f_int[done], axis=1))),
     }
     return DualArmResult(

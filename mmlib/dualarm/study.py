@@ -53,7 +53,8 @@ def assemble_grid(
     shape = (len(controls), len(masses_kg), len(stiffnesses_N_m))
 
     def grid(key: str) -> np.ndarray:
-        return np.array([s[key] for s in summaries], dtype=float).reshape(shape)
+        vals = [np.nan if s[key] is None else s[key] for s in summaries]  # None: not reached
+        return np.array(vals, dtype=float).reshape(shape)
 
     return StudyResult(
         masses_kg=np.asarray(masses_kg, float), stiffnesses_N_m=np.asarray(stiffnesses_N_m, float),
