@@ -1174,7 +1174,9 @@ class DesignerTab:
         with self._sync():
             self.p_nocap.value = r.speed_m_s is None
             if r.speed_m_s is not None:
-                self.p_speed.value = round(float(r.speed_m_s), 4)
+                # floored to the mm/s shown: never above the speed found to work (QA: the
+                # text said 0.954 while the field got 0.955)
+                self.p_speed.value = floor_speed(float(r.speed_m_s))
         self.a_apply.disabled = True
         self._on_params()
 
@@ -1359,8 +1361,13 @@ def _compute_analysis(req: AnalysisRequest, progress) -> AnalysisOutcome:
     )
 
 
+def floor_speed(v: float) -> float:
+    """A speed to 1 mm/s, rounded down (a found maximum must stay feasible when shown or used)."""
+    return math.floor(v * 1e3 + 1e-9) / 1e3
+
+
 def _speed_text(v: float | None) -> str:
-    return "no cap" if v is None else f"{v:.3f} m/s"
+    return "no cap" if v is None else f"{floor_speed(v):.3f} m/s"
 
 
 def speed_markdown(r: Any, elapsed_ms: float) -> str:

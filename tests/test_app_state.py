@@ -154,3 +154,10 @@ def test_contour_label_of_an_example_drawing():
     src = Source("svg", "star.svg", b"<svg/>")
     assert "(example; closed" in contour_label(SimpleNamespace(contour=c, source=src), True)
     assert "(uploaded; closed" in contour_label(SimpleNamespace(contour=c, source=src))
+
+
+def test_floor_speed_never_rounds_up():
+    from app.gui import floor_speed
+
+    assert floor_speed(0.9545) == 0.954 and floor_speed(0.53) == 0.53 and floor_speed(1.0) == 1.0
+    assert all(floor_speed(v) <= v for v in np.linspace(0.001, 3.0, 997))

@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from app.gui import floor_speed
+
 from .harness import choose, idle, only_tab, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
@@ -76,6 +78,15 @@ def test_find_max_speed(server, page):
     wait_until(lambda: not tab.a_apply.disabled, what="Apply found speed enabled")
     assert "Find max speed" in tab.a_result.content and "max speed" in tab.a_result.content
     assert tab.worker.generation == gen  # the analysis ran on its own worker
+    # Apply puts the speed the text states into the field, never above the one found (QA)
+    shown = f"{floor_speed(r.speed_m_s):.3f} m/s"
+    assert shown in tab.a_result.content
+    before = status(page)
+    page.get_by_role("button", name="Apply found speed").click()
+    wait_result(page, int(before["gen"]))
+    idle(tab)
+    cap = tab.state.params.speed_cap_m_s
+    assert cap == floor_speed(r.speed_m_s) <= r.speed_m_s and f"{cap:.3f} m/s" == shown
 
 
 def test_monte_carlo_runs_in_the_background(server, page):
