@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._text import check_text, decode_utf8
 from .contour import Contour, ContourError
 
 SUPPORTED_TYPES = ("csv", "svg", "dxf")
@@ -216,41 +217,14 @@ def _named(label: str, e: ContourError) -> ContourError:
     return ContourError(f"{label}: {e}")
 
 
-def looks_like_utf16(data: bytes) -> bool:
-    """UTF-16 text: a byte-order mark, or ASCII text with a zero byte after (or before) each."""
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        return True
-    head = data[:400]
-    half = len(head) // 2
-    if half < 4:
-        return False
-    for zeros, text in ((head[1::2], head[0::2]), (head[0::2], head[1::2])):
-        if (
-            zeros.count(0) > 0.9 * half
-            and sum(32 <= b < 127 or b in (9, 10, 13) for b in text) > 0.9 * half
-        ):
-            return True
-    return False
-
-
 def _check_text(data: bytes, what: str) -> None:
     if not data.strip(b"\xef\xbb\xbf \t\r\n\x0b\x0c"):
         raise ContourError(f"{what} file is empty: it holds no points; export the contour again")
-    if looks_like_utf16(data):
-        raise ContourError(f"{what} file is UTF-16 text, not UTF-8: save it as UTF-8 text")
-    if b"\x00" in data:
-        raise ContourError(f"{what} file is binary data, not text: export it as text {what}")
+    check_text(data, f"{what} file", ContourError, binary=f"not text: export it as text {what}")
 
 
 def _decode_utf8(data: bytes, what: str) -> str:
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = data[: e.start].count(b"\n") + 1
-        raise ContourError(
-            f"{what} file is not UTF-8 text (line {line}, byte 0x{data[e.start]:02x}): "
-            "save it as UTF-8 text"
-        ) from None
+    return decode_utf8(data, f"{what} file", ContourError)
 
 
 def _minus_hint(cell: str) -> str:

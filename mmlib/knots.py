@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._text import decode_text
 from .contour import Contour
 from .split import SplitError, micro_residual, split_contour
 
@@ -301,20 +302,7 @@ def _shown(cell: str, limit: int = 40) -> str:
 
 
 def _parse_table(data: bytes) -> tuple[tuple[str, ...], list[tuple[int, list[float]]]]:
-    from .contour_io import looks_like_utf16
-
-    if looks_like_utf16(data):
-        raise KnotError("knots file is UTF-16 text, not UTF-8: save it as UTF-8 text")
-    if b"\x00" in data:
-        raise KnotError("knots file is binary data, not CSV text")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = data[: e.start].count(b"\n") + 1
-        raise KnotError(
-            f"knots file is not UTF-8 text (line {line}, byte 0x{data[e.start]:02x}): "
-            "save it as UTF-8 text"
-        ) from None
+    text = decode_text(data, "knots file", KnotError, binary="not CSV text")
     accepted = " or ".join(repr(",".join(h)) for h in _HEADERS)
     header: tuple[str, ...] | None = None
     delim = ","

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._text import decode_text
+
 ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
 DEFAULT_ROBOT_FILE = ASSETS_DIR / "robots" / "macro_micro.toml"
 
@@ -267,18 +269,7 @@ def read_toml(path: str | Path, what: str) -> dict:
         data = f.read(MAX_TOML_BYTES + 1)
     if len(data) > MAX_TOML_BYTES:
         raise ValueError(f"{what} {name} is over the limit of {MAX_TOML_BYTES:,} bytes")
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        raise ValueError(f"{what} {name} is UTF-16 text: save it as UTF-8")
-    if b"\x00" in data:
-        raise ValueError(f"{what} {name} is binary data, not TOML text")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = data[: e.start].count(b"\n") + 1
-        raise ValueError(
-            f"{what} {name} is not UTF-8 text (line {line}, byte 0x{data[e.start]:02x}): "
-            "save it as UTF-8"
-        ) from None
+    text = decode_text(data, f"{what} {name}", ValueError, binary="not TOML text")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
