@@ -24,15 +24,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import RectBivariateSpline
-from scipy.spatial import cKDTree
 
 from mmlib.model.field_correction import FieldCorrection
 from mmlib.model.kinematics import galvo_ik
 from mmlib.model.params import MicroParams
 from mmlib.model.scanner import Head, Servos
+
+if TYPE_CHECKING:  # scipy.interpolate costs about a second to import: only a fit loads it
+    from scipy.interpolate import RectBivariateSpline
 
 DEFAULT_NOISE_M = 2e-6  # measurement noise, 1σ per coordinate
 DEFAULT_STEP_M = 5e-4  # the correction grid's node spacing
@@ -288,6 +290,8 @@ def _forward_fit(xs, ys, meas, noise_m) -> tuple[RectBivariateSpline, RectBivari
 def _smoothing_spline(xs, ys, z, box, s: float) -> RectBivariateSpline:
     """FITPACK's smoothing bicubic; when s is below what its knot search can reach (a noise
     far smaller than the points' own scatter about a bicubic), the interpolating one (s = 0)."""
+    from scipy.interpolate import RectBivariateSpline  # heavy: a second to import, fits only
+
     try:
         return RectBivariateSpline(xs, ys, z, bbox=box, kx=3, ky=3, s=s)
     except ValueError:
@@ -343,6 +347,8 @@ def _correction_grid(fwd, xs, ys, meas, resid, noise_m, step_m, name) -> FieldCo
         & (c[:, 1] <= ys[-1] + tol)
     )
     if not np.all(ok):  # far outside, Newton may not converge: the nearest good node's Δ there
+        from scipy.spatial import cKDTree  # heavy: loaded by a fit only
+
         _, near = cKDTree(w[ok]).query(w[~ok])
         c[~ok] = w[~ok] + (c[ok] - w[ok])[near]
     r = np.linalg.norm(resid.reshape(-1, 2), axis=1)
@@ -362,6 +368,8 @@ def _correction_grid(fwd, xs, ys, meas, resid, noise_m, step_m, name) -> FieldCo
 
 def _local_residual(w: np.ndarray, meas: np.ndarray, r: np.ndarray) -> np.ndarray:
     """At each wanted node, the rms residual of the (up to) 9 measured points nearest it."""
+    from scipy.spatial import cKDTree  # heavy: loaded by a fit only
+
     _, idx = cKDTree(meas).query(w, k=min(LOCAL_POINTS, len(r)))
     idx = idx.reshape(len(w), -1)
     return np.sqrt(np.mean(r[idx] ** 2, axis=1))

@@ -57,10 +57,10 @@ def run_command(args: argparse.Namespace) -> int:
     res = plan_job(contours, params, robot, order=args.order, progress=show)
     if res.status not in ("ok", "tolerance"):  # nothing half-written
         raise UsageError(f"{res.status}: {res.message}")
-    traj = res.export_traj()
+    traj = res.export_traj() if args.out else None  # formatted only when asked for
     if traj is not None:
         write(args.out, trajectory_csv(traj))
-    if res.sim is not None:
+    if res.sim is not None and args.sim_out:
         write(args.sim_out, simulation_csv(res.sim))
     write(args.summary, summary_json(res.summary))
     if res.status == "tolerance":

@@ -134,9 +134,10 @@ def run_command(args: argparse.Namespace) -> int:
         summary["max_feasible_speed_knots"] = found.knots
         if not args.quiet:
             print(found.message)
-    if res.traj is not None:
+    # a table is formatted only when it is asked for (the two take 0.3–0.7 s at 10 kHz rows)
+    if res.traj is not None and args.out:
         write(args.out, trajectory_csv(res.traj, elbow=args.elbow_columns))
-    if res.sim is not None:
+    if res.sim is not None and args.sim_out:
         write(args.sim_out, simulation_csv(res.sim, elbow=args.elbow_columns))
     write(args.summary, summary_json(summary))
     if res.status == "tolerance":  # planned and written: a warning, not bad input
