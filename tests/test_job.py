@@ -201,3 +201,18 @@ def test_knots_are_added_where_the_micro_would_leave_its_field():
     k = np.array([0.0, 0.1, 0.2, 0.3])
     np.testing.assert_allclose(_refined(k, [(0.12, 0.13)]), [0, 0.1, 0.15, 0.2, 0.3])
     np.testing.assert_allclose(_refined(k, [(0.05, 0.25)]), [0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3])
+
+
+def test_point_at_is_at_for_one_point_bit_for_bit():
+    """The order's scalar path (Contour.point_at) is Contour.at's arithmetic: wrap, clip, ends."""
+    rng = np.random.default_rng(4)
+    shapes = [
+        Contour(rng.normal(size=(12, 2)), closed=True),
+        Contour(rng.normal(size=(7, 2))),
+        Contour(np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.2]]), closed=True),
+    ]
+    for c in shapes:
+        L = c.length
+        edge = [0.0, L, 2 * L, -L, *c.vertex_s, np.nextafter(L, 0)]
+        for s in np.concatenate([rng.uniform(-L, 3 * L, 200), edge]):
+            assert np.array_equal(c.point_at(s), c.at(np.array([s]))[0]), (c.closed, s)

@@ -6,6 +6,7 @@ Loading from files lives in :mod:`mmlib.io.contour_io`.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -109,6 +110,27 @@ class Contour:
             out[..., c] = np.take(col, i) * (1.0 - u) + np.take(col, i + 1) * u
         return out
 
+    @cached_property
+    def _lists(self) -> tuple[list[float], list[list[float]]]:
+        return self.vertex_s.tolist(), self.path_points.tolist()
+
+    def point_at(self, s: float) -> np.ndarray:
+        """P(s) at one arc length, (2,): :meth:`at` for a single point in plain Python, the same
+        arithmetic (a job's order asks for thousands of single points; numpy's per-call cost is
+        some 50 times the work there)."""
+        vs, pp = self._lists
+        L = vs[-1]
+        s = float(s)
+        if self.closed:
+            w = s % L  # np.mod's floor semantics; s = L stays at the end
+            s = L if w == 0.0 and s > 0 else w
+        else:
+            s = min(max(s, 0.0), L)
+        i = min(max(bisect.bisect_right(vs, s) - 1, 0), len(vs) - 2)
+        u = (s - vs[i]) / (vs[i + 1] - vs[i])
+        a, b = pp[i], pp[i + 1]
+        return np.array([a[0] * (1.0 - u) + b[0] * u, a[1] * (1.0 - u) + b[1] * u])
+
     def tangent(self, s: np.ndarray) -> np.ndarray:
         """Unit tangent of the segment holding s (right-continuous at vertices)."""
         i = self.segment_index(s)
@@ -145,17 +167,23 @@ class Contour:
     def project(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Arc length of the nearest point on P to each query point, and the distance to it."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        a, b = self.path_points[:-1], self.path_points[1:]
-        ab = b - a
-        L2 = np.einsum("ij,ij->i", ab, ab)
+        a, ab, L2 = self._segments
         # (Q, N) projections; fine for the few knots a user snaps at once
-        t = np.clip(np.einsum("qnj,nj->qn", q[:, None, :] - a[None], ab) / L2, 0.0, 1.0)
+        t = np.einsum("qnj,nj->qn", q[:, None, :] - a[None], ab) / L2
+        np.clip(t, 0.0, 1.0, out=t)
         foot = a[None] + t[..., None] * ab[None]
         dist = np.linalg.norm(q[:, None, :] - foot, axis=2)
         k = np.argmin(dist, axis=1)
         rows = np.arange(len(q))
         s = self.vertex_s[k] + t[rows, k] * np.sqrt(L2[k])
         return s, dist[rows, k]
+
+    @cached_property
+    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each segment's start, its vector and its squared length (for :meth:`project`)."""
+        a, b = self.path_points[:-1], self.path_points[1:]
+        ab = b - a
+        return a, ab, np.einsum("ij,ij->i", ab, ab)
 
     def resample(self, step_m: float) -> np.ndarray:
         """Arc lengths at roughly ``step_m`` spacing that include every vertex (for drawing)."""

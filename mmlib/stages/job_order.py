@@ -46,7 +46,7 @@ def marked_points(contour: Contour, entry_s: float, reverse: bool) -> np.ndarray
         return pts[::-1].copy() if reverse else pts.copy()
     vs = contour.vertex_s
     k = int(np.clip(np.searchsorted(vs, entry_s, side="right"), 1, len(vs) - 1))
-    e = contour.at(np.array([entry_s]))[0]
+    e = contour.point_at(entry_s)
     ring = contour.points
     n = len(ring)
     after = [ring[(k + j) % n] for j in range(n)]  # the vertices from the entry's segment on
@@ -102,7 +102,7 @@ def _entry(contour: Contour, frm: np.ndarray, heading: np.ndarray | None) -> tup
 def _ends(contour: Contour, entry_s: float, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
     """Entry and exit points of a visit."""
     if contour.closed:
-        p = contour.at(np.array([entry_s]))[0]
+        p = contour.point_at(entry_s)
         return p, p
     a, b = contour.points[0], contour.points[-1]
     return (b, a) if reverse else (a, b)
@@ -125,7 +125,7 @@ def _closed_entry(
     s_near = float(np.asarray(c.project(here[None, :])[0]).ravel()[0])
     k_near = int(np.clip(np.searchsorted(c.vertex_s, s_near, side="right") - 1, 0, len(a) - 1))
     cand_s = np.concatenate([[s_near], c.vertex_s[:-1] + 0.5 * seg_len])
-    p = np.vstack([c.at(np.array([s_near])), 0.5 * (a + b)])
+    p = np.vstack([c.point_at(s_near), 0.5 * (a + b)])
     tan = np.vstack([tan[k_near : k_near + 1], tan])
     d_in = p - here
     n_in = np.linalg.norm(d_in, axis=1)
@@ -234,15 +234,13 @@ def _two_opt(contours: list[Contour], seq: list[int], inside: list[set[int]]) ->
         A = np.array([a for a, _ in ends])  # entries
         B = np.array([b for _, b in ends])  # exits
         improved = False
+        edge = _dist(A[1:], B[:-1])  # the travel k → k + 1
         for i in range(n - 2):
             # reverse seq[i+1 .. j]: the edges (i → i+1), (j → j+1) become (i → j), (i+1 → j+1)
+            # (the last j has no edge after it)
             j = np.arange(i + 1, n)
-            nxt = np.minimum(j + 1, n - 1)
-            last = j == n - 1
-            old = np.linalg.norm(A[i + 1] - B[i]) + np.where(
-                last, 0.0, np.linalg.norm(A[nxt] - B[j], axis=1))  # fmt: skip
-            new = np.linalg.norm(B[j] - B[i], axis=1) + np.where(
-                last, 0.0, np.linalg.norm(A[nxt] - A[i + 1], axis=1))  # fmt: skip
+            old = edge[i] + np.append(edge[i + 1 :], 0.0)
+            new = _dist(B[j], B[i]) + np.append(_dist(A[j[:-1] + 1], A[i + 1]), 0.0)
             gain = old - new
             for k in np.argsort(-gain)[:4]:
                 if gain[k] <= 1e-9:
@@ -253,11 +251,18 @@ def _two_opt(contours: list[Contour], seq: list[int], inside: list[set[int]]) ->
                     seq = cand
                     r = slice(i + 1, jj + 1)
                     A[r], B[r] = B[r][::-1].copy(), A[r][::-1].copy()
+                    edge = _dist(A[1:], B[:-1])
                     improved = True
                     break
         if not improved:
             break
     return seq
+
+
+def _dist(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """|p − q| row by row (q may be one point), per column: ``norm(axis=1)`` of (n, 2) arrays
+    costs several times the arithmetic in numpy."""
+    return np.hypot(p[..., 0] - q[..., 0], p[..., 1] - q[..., 1])
 
 
 def inside_ok(seq: list[int], inside: list[set[int]]) -> bool:
