@@ -18,7 +18,9 @@ from scipy.linalg import expm
 from scipy.signal import cont2discrete, lfilter
 
 from mmlib.design import Design, Params
+from mmlib.io.contour_io import load_contour
 from mmlib.pipeline import run
+from mmlib.resources import ASSETS_DIR
 from mmlib.stages import kernels
 from mmlib.stages.planner import path_dynamics
 from mmlib.stages.planner_optimal import plan_optimal
@@ -189,3 +191,13 @@ def test_a_new_process_loads_the_kernels_from_the_cache(tmp_path):
     assert out[0] == (0, 1)  # compiled and written
     assert out[1] == (1, 0)  # loaded
     assert any(tmp_path.rglob("*.nbi"))
+
+
+def test_closed_contour_targets_match(robot, monkeypatch):
+    """The micro targets on a closed contour (P(s) wrapped past the end inside the kernel)."""
+    c = load_contour(ASSETS_DIR / "contours" / "closed_square.csv")
+    assert c.closed
+    r = run(Design(c), robot)
+    assert r.traj is not None, r.message
+    fast, ref = both(lambda: simulate(r.traj, robot, SimOptions(), target_at=c.at), monkeypatch)
+    assert_same_sim(fast, ref)

@@ -200,12 +200,19 @@ def arm_path(S, Sd, Sdd, knot_S, knot_xy, knot_M, lengths, D, elbow):
                 px, dx, qx = p, d, q
             else:
                 py, dy, qy = p, d, q
-        # inverse kinematics, absolute angles
+        # inverse kinematics, absolute angles: t1 = φ − ψ with φ = atan2(py, px), ψ the angle
+        # of the arm's triangle; their cos and sin are ratios of its sides (and cos, sin of
+        # rel = elbow acos cr are cr and elbow √(1 − cr²)), so no libm cos or sin is needed
         cr = min(max((px * px + py * py - l1 * l1 - l2 * l2) / (2.0 * l1 * l2), -1.0), 1.0)
         rel = elbow * math.acos(cr)
-        t1 = math.atan2(py, px) - math.atan2(l2 * math.sin(rel), l1 + l2 * math.cos(rel))
+        sr = elbow * math.sqrt(1.0 - cr * cr)
+        ex, ey = l1 + l2 * cr, l2 * sr
+        t1 = math.atan2(py, px) - math.atan2(ey, ex)
         t2 = t1 + rel
-        c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
+        dist, rho = math.sqrt(px * px + py * py), math.sqrt(ex * ex + ey * ey)
+        cf, sf, cp, sp = px / dist, py / dist, ex / rho, ey / rho
+        c1, s1 = cf * cp + sf * sp, sf * cp - cf * sp
+        c2, s2 = c1 * cr - s1 * sr, s1 * cr + c1 * sr
         det = l1 * l2 * (s2 * c1 - s1 * c2)
         f1 = l2 * (c2 * dx + s2 * dy) / det  # f_sp = J⁻¹ P_s (eq 10)
         f2 = -l1 * (c1 * dx + s1 * dy) / det
@@ -250,6 +257,69 @@ def estimated_offsets(theta, e_k, de_k, span, dt, os_, target, lengths):
             c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
             dx = target[k, j, 0] - (l1 * c1 + l2 * c2)
             dy = target[k, j, 1] - (l1 * s1 + l2 * s2)
+            off[k, j, 0] = c2 * dx + s2 * dy
+            off[k, j, 1] = c2 * dy - s2 * dx
+    return off
+
+
+@kernel
+def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, lengths):
+    """:func:`estimated_offsets` with the targets on the contour itself: P(s) of the polyline
+    through pp (N, 2) at cumulative arc lengths vs (N,), closed (1.0) or open (0.0), at the arc
+    length s_rows (n,) interpolated at each point (:meth:`mmlib.stages.contour.Contour.at`, the
+    same arithmetic). Returns the offsets (K, L, 2) (m).
+
+    cos and sin of the estimated angles come from those of the angles at row k·os by the angle
+    sum, the small difference δ (a macro period's motion and the error, |δ| ≲ 1e-2 rad) by its
+    Taylor series to δ⁹ (truncation below 1e-19 for |δ| < 0.05; larger δ take libm): four libm
+    calls a macro period instead of four a point, within a few ulps of the direct ones."""
+    n = theta.shape[0]
+    K, L = e_k.shape[0], span.shape[0]
+    m = vs.shape[0]
+    length = vs[m - 1]
+    l1, l2 = lengths[0], lengths[1]
+    off = np.empty((K, L, 2))
+    for k in range(K):
+        b = min(k * os_, n - 1)
+        a1, a2 = theta[b, 0], theta[b, 1]
+        ca1, sa1, ca2, sa2 = math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2)
+        for j in range(L):
+            r = min(max(k * os_ + span[j], 0.0), n - 1.0)
+            i = min(math.floor(r), n - 2)
+            w = r - i
+            s = s_rows[i] * (1 - w) + s_rows[i + 1] * w
+            if closed > 0.0:  # wrapped as np.mod does, s = L kept at the end
+                q = s % length
+                s = length if q == 0.0 and s > 0.0 else q
+            else:
+                s = min(max(s, 0.0), length)
+            lo, hi = 0, m  # searchsorted(vs, s, side="right") − 1, kept in 0 … m − 2
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if vs[mid] > s:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            g = min(max(lo - 1, 0), m - 2)
+            u = (s - vs[g]) / (vs[g + 1] - vs[g])
+            tx = pp[g, 0] * (1.0 - u) + pp[g + 1, 0] * u
+            ty = pp[g, 1] * (1.0 - u) + pp[g + 1, 1] * u
+            t1 = theta[i, 0] * (1 - w) + theta[i + 1, 0] * w - (e_k[k, 0] + de_k[k, 0] * dt[j])
+            t2 = theta[i, 1] * (1 - w) + theta[i + 1, 1] * w - (e_k[k, 1] + de_k[k, 1] * dt[j])
+            d1, d2 = t1 - a1, t2 - a2
+            if abs(d1) < 0.05 and abs(d2) < 0.05:
+                z = d1 * d1
+                cd = 1.0 - z / 2 * (1.0 - z / 12 * (1.0 - z / 30 * (1.0 - z / 56 * (1.0 - z / 90))))
+                sd = d1 * (1.0 - z / 6 * (1.0 - z / 20 * (1.0 - z / 42 * (1.0 - z / 72))))
+                c1, s1 = ca1 * cd - sa1 * sd, sa1 * cd + ca1 * sd
+                z = d2 * d2
+                cd = 1.0 - z / 2 * (1.0 - z / 12 * (1.0 - z / 30 * (1.0 - z / 56 * (1.0 - z / 90))))
+                sd = d2 * (1.0 - z / 6 * (1.0 - z / 20 * (1.0 - z / 42 * (1.0 - z / 72))))
+                c2, s2 = ca2 * cd - sa2 * sd, sa2 * cd + ca2 * sd
+            else:
+                c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
+            dx = tx - (l1 * c1 + l2 * c2)
+            dy = ty - (l1 * s1 + l2 * s2)
             off[k, j, 0] = c2 * dx + s2 * dy
             off[k, j, 1] = c2 * dy - s2 * dx
     return off
@@ -425,5 +495,6 @@ __all__ = [
     "greedy_forward",
     "kernel",
     "macro_loop",
+    "polyline_offsets",
     "tridiagonal_solve",
 ]

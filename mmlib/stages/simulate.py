@@ -27,7 +27,14 @@ from mmlib.model.scanner import (
     Servos,
     nominal_servos,
 )
-from mmlib.stages.kernels import compiled, estimated_offsets, galvo_run, macro_loop
+from mmlib.stages.contour import Contour
+from mmlib.stages.kernels import (
+    compiled,
+    estimated_offsets,
+    galvo_run,
+    macro_loop,
+    polyline_offsets,
+)
 from mmlib.stages.micro import Trajectory
 
 TargetFn = Callable[[np.ndarray], np.ndarray]
@@ -251,6 +258,15 @@ def _row_weights(rows: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     return i, r - i
 
 
+def _polyline(target_at: TargetFn | None) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The polyline behind ``target_at`` when it is a contour's own ``Contour.at`` (every caller
+    in mmlib passes one): its vertex arc lengths, path points and closedness for the kernel."""
+    c = getattr(target_at, "__self__", None)
+    if isinstance(c, Contour) and getattr(target_at, "__func__", None) is Contour.at:
+        return c.vertex_s, c.path_points, 1.0 if c.closed else 0.0
+    return None
+
+
 def _predicted_targets(
     traj: Trajectory,
     run: MacroRun,
@@ -279,14 +295,23 @@ def _predicted_targets(
 
     if mode is not MicroMode.FEEDFORWARD:
         de_k = np.zeros_like(e_k)  # held
+    mp = robot.macro
+    lengths = np.array([mp.l1_m, mp.l2_m])
+    poly = _polyline(target_at)
+    if compiled() and poly is not None:  # the contour's P(s) evaluated inside the kernel
+        vs, pp, closed = poly
+        off = polyline_offsets(
+            traj.theta, e_k, de_k, span, dt, os_, traj.s, vs, pp, closed, lengths
+        )
+        if correction is not None:
+            off = correction.command(off)
+        return galvo_ik(off, robot.micro)
     i, w = _row_weights(np.arange(K)[:, None] * os_ + span[None, :], len(traj.t))
     if target_at is None:
         target = _columns([_lerp(traj.spot[:, c], i, w) for c in (0, 1)])
     else:
         target = target_at(_lerp(traj.s, i, w))
-    mp = robot.macro
     if compiled():  # one pass per point instead of some thirty numpy temporaries of all of them
-        lengths = np.array([mp.l1_m, mp.l2_m])
         off = estimated_offsets(traj.theta, e_k, de_k, span, dt, os_, target, lengths)
     else:
         th = [
