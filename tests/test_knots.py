@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from mmlib.io.contour_io import load_contour
 from mmlib.io.knots_file import load_knots, save_knots_csv
 from mmlib.model.params import RobotParams
+from mmlib.stages import knots
 from mmlib.stages.contour import Contour, ContourError
 from mmlib.stages.knots import (
     KnotError,
@@ -360,3 +361,20 @@ def test_move_knot_keeps_order_and_gap(inner, target):
     out = move_knot(s, i, target * L)
     assert np.all(np.diff(out) >= 1e-3 - 1e-12)
     validate_knots(out, PAPER_LIKE)
+
+
+def test_chord_deviation_in_plain_python_is_numpys(monkeypatch):
+    """Chords over a few vertices are measured point by point; the numpy path gives the same."""
+    rng = np.random.default_rng(3)
+    shapes = [
+        Contour(np.cumsum(rng.normal(size=(40, 2)), axis=0)),
+        Contour(rng.normal(size=(9, 2)), closed=True),
+        Contour(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])),  # on the chord: 0
+    ]
+    for c in shapes:
+        for a, b in np.sort(rng.uniform(0, c.length, (100, 2)), axis=1):
+            few = knots._chord_dev(c, a, b)
+            monkeypatch.setattr(knots, "SCALAR_VERTICES", -1)
+            many = knots._chord_dev(c, a, b)
+            monkeypatch.undo()
+            assert abs(few - many) <= 1e-14 * max(1.0, many), (a, b, few, many)

@@ -62,10 +62,15 @@ def _field(field_half_m) -> float:
     return f
 
 
+SCALAR_VERTICES = 64  # a chord over at most this many vertices is measured in plain Python
+
+
 def _chord_dev(contour: Contour, a: float, b: float) -> float:
     """Largest distance of P(s), a ≤ s ≤ b, from the chord P(a)P(b)."""
     vs = contour.vertex_s
     i0, i1 = np.searchsorted(vs, a, side="right"), np.searchsorted(vs, b, side="left")
+    if i1 - i0 <= SCALAR_VERTICES:  # numpy's per-call cost is most of the work on a few points
+        return _chord_dev_few(contour, a, b, int(i0), int(i1))
     s = np.concatenate([[a], vs[i0:i1], [b]])
     p = contour.at(s)
     p0, ab = p[0], p[-1] - p[0]
@@ -74,6 +79,23 @@ def _chord_dev(contour: Contour, a: float, b: float) -> float:
         return float(np.max(np.linalg.norm(p - p0, axis=1)))
     t = np.clip((p - p0) @ ab / L2, 0.0, 1.0)
     return float(np.max(np.linalg.norm(p - (p0 + t[:, None] * ab), axis=1)))
+
+
+def _chord_dev_few(contour: Contour, a: float, b: float, i0: int, i1: int) -> float:
+    """:func:`_chord_dev` over the vertices i0 … i1 − 1 between a and b, one point at a time."""
+    pa, pb = contour.point_at(a), contour.point_at(b)
+    x0, y0 = float(pa[0]), float(pa[1])
+    ux, uy = float(pb[0]) - x0, float(pb[1]) - y0
+    L2 = ux * ux + uy * uy
+    pp = contour.path_points
+    worst = 0.0
+    for x, y in [(x0, y0), *pp[i0:i1].tolist(), (float(pb[0]), float(pb[1]))]:
+        dx, dy = x - x0, y - y0
+        if L2 > 0.0:
+            t = min(max((dx * ux + dy * uy) / L2, 0.0), 1.0)
+            dx, dy = dx - t * ux, dy - t * uy
+        worst = max(worst, math.hypot(dx, dy))
+    return worst
 
 
 def _corner_windows(contour: Contour, corner_deg: float, f: float, spacing: float):
