@@ -30,6 +30,7 @@ from mmlib.pipeline import run
 from mmlib.resources import ASSETS_DIR
 from mmlib.stages.contour import Contour
 from mmlib.stages.job_order import order_job
+from mmlib.stages.simulate import simulate
 
 WINDOW = 100  # micro periods (10 ms)
 
@@ -100,6 +101,39 @@ def timing_table(robot) -> None:
             top = r.summary["max_spot_speed_m_s"]
             print(f"{name:36s} {tm:6s} {dev * 100:9.2f}% {share * 100:6.0f}% {top:7.3f} m/s "
                   f"{r.summary['max_err_mm']:6.4f} mm {r.status:>9s}")  # fmt: skip
+
+
+def spike_line() -> Contour:
+    """A 500 mm line with one 10 mm spike whose tip is a 5° cusp (tests/test_slowdown.py's)."""
+    w = 0.01 * np.tan(np.radians(2.5))
+    pts = [[0.65, -0.1], [0.9, -0.1], [0.9 + w, -0.09], [0.9 + 2 * w, -0.1], [1.15, -0.1]]
+    return Contour(np.array(pts))
+
+
+def cusp_table(robot) -> None:
+    print("\n1b. a 5° cusp at 4 m/s (knots at the ends: the micro draws the spike), timing spot")
+    c = spike_line()
+    for limit in (False, True):
+        p = Params.defaults(robot, speed_cap_m_s=4.0, voltage_limit=limit)
+        r = run(Design(c, p, knots_s=(0.0, c.length)), robot)
+        if limit:
+            s = r.summary
+            (span,) = s["slowdowns"]
+            a, b = span["s_m"]
+            print(f"  slowed:   max err {s['max_err_mm']:.4f} mm, saturated "
+                  f"{s['voltage_saturated_fraction'] * 100:.2f} %, planned voltage "
+                  f"{s['planned_voltage_unslowed_V']:.2f} → {s['planned_voltage_max_V']:.2f} V "
+                  f"(allowed {s['planned_voltage_allowed_V']:g}), slowed over s = {a * 1e3:.0f}–"
+                  f"{b * 1e3:.0f} mm to {span['min_share'] * 100:.1f} % of v_const at "
+                  f"{tuple(span['at_mm'])} mm, {s['slowdown_rounds']} round(s), "
+                  f"{s['duration_s']:.4f} s, status {r.status}")  # fmt: skip
+            dev, _ = cruise_deviation(r)
+            print(f"  cruise outside the slowed span: {dev * 100:.2f} % from v_const (measured)")
+        else:  # the plan at v_const on the real scanner: its commands clipped at ±10 V
+            sim = simulate(r.traj, robot, p.replace(voltage_limit=True).sim_options(),
+                           target_at=c.at)  # fmt: skip
+            print(f"  unslowed: max err {sim.max_err * 1e3:.4f} mm, saturated "
+                  f"{sim.u_saturated_fraction * 100:.2f} %, {r.plan.duration:.4f} s")  # fmt: skip
 
 
 def job_line(label: str, r) -> None:
@@ -180,6 +214,7 @@ def main() -> None:
     print(f"load average at start: {load()}")
     run(Design(load_contour(ASSETS_DIR / "contours" / "paper_fig2.csv")), robot)  # compile
     timing_table(robot)
+    cusp_table(robot)
     dozen(robot)
     scaling(robot, (12, 50) if args.quick else (12, 50, 100, 200), args.repeat)
     print(f"\nload average at end: {load()}")

@@ -31,8 +31,9 @@ from mmlib.stages.knot_search import optimize_knots
 from mmlib.stages.knots import auto_knots
 from mmlib.stages.micro import Trajectory, plan_trajectory, spot_trajectory
 from mmlib.stages.planner import PlanResult, PlanStatus
-from mmlib.stages.planners import plan_spline
+from mmlib.stages.planners import plan_spline, plan_under
 from mmlib.stages.simulate import SimResult, simulate
+from mmlib.stages.slowdown import SlowDown, slow_down
 from mmlib.stages.split import Spline, SplitError, split_contour, unsplit
 from mmlib.stages.split_lowpass import default_cutoff, lowpass_split
 from mmlib.stages.timing import spot_path
@@ -104,6 +105,7 @@ class PipelineResult:
     sim: SimResult | None = field(default=None, compare=False)
     baseline: PipelineResult | None = field(default=None, compare=False)  # the unsplit twin's run
     field_check: FieldCheck | None = field(default=None, compare=False)
+    slowdown: SlowDown | None = field(default=None, compare=False)  # timing spot's local dips
     timings_ms: dict[str, float] = field(default_factory=dict, compare=False)
     summary: dict[str, Any] = field(default_factory=dict, compare=False)
 
@@ -205,7 +207,7 @@ class _Chain:
         # --- plan --------------------------------------------------------------------------
         t1 = time.perf_counter()
         parts: dict[str, Any] = dict(knots_s=knots, spline=spline, field_check=fc)
-        _pd, plan, status, msg = plan_spline(path or spline, robot.macro, p)
+        pd, plan, status, msg = plan_spline(path or spline, robot.macro, p)
         if plan is None or plan.status is not PlanStatus.OK:
             self.lap("plan", t1)
             return self.done(status, msg, plan=plan, **parts)
@@ -223,6 +225,12 @@ class _Chain:
             traj = spot_trajectory(contour, path, plan, robot, correction=corr)
         else:
             traj = plan_trajectory(contour, spline, plan, robot, split=p.split, correction=corr)
+        if path is not None and pd is not None and p.voltage_limit and (fc is None or fc.ok):
+            plan, traj, parts["slowdown"] = slow_down(
+                plan, traj, pd.S, lambda xt: plan_under(pd, p, xt),
+                lambda pl: spot_trajectory(contour, path, pl, robot, correction=corr),
+                robot, plan.v_const, contour.at, MAX_DURATION_S,
+            )  # fmt: skip
         self.lap("plan", t1)
         self.ctl.report(0.4)
         # --- simulate ----------------------------------------------------------------------
@@ -352,6 +360,8 @@ def make_summary(res: PipelineResult) -> dict[str, Any]:
         spans = over_tolerance(traj.s, sim.err, p.error_tol_m)
         summary["within_tolerance"] = not spans
         summary["over_tolerance_s_m"] = [[_r(a), _r(b)] for a, b in spans[:50]]
+    if res.slowdown is not None and planned:
+        summary.update(res.slowdown.report(planned.v_const, d.contour.at))
     if res.baseline is not None and res.baseline.sim is not None:
         summary["baseline_max_err_mm"] = _r(res.baseline.sim.max_err * 1e3)
     corr = d.correction

@@ -38,6 +38,7 @@ from mmlib.stages.planner import PlanResult, path_dynamics
 from mmlib.stages.planner_optimal import plan_optimal
 from mmlib.stages.planners import plan_spline
 from mmlib.stages.simulate import SimResult, simulate
+from mmlib.stages.slowdown import SlowDown, slow_down
 from mmlib.stages.split import EndCondition, SplitError, split_contour, unsplit
 from mmlib.stages.timing import SpotPath, power_rel, spot_path
 from mmlib.stages.workspace import DEAD_ZONE_MARGIN_M, check_field, geometry_problem
@@ -66,6 +67,7 @@ class JobResult:
     v_const: float = 0.0
     n_knots: int = 0
     part_by_part_s: float = math.nan
+    slowdown: SlowDown | None = field(default=None, compare=False)  # timing spot's local dips
     timings_ms: dict[str, float] = field(default_factory=dict, compare=False)
     summary: dict[str, Any] = field(default_factory=dict, compare=False)
 
@@ -286,7 +288,8 @@ class _Job:
         level2 = min(cap2, float(np.min(x_lim[marking])))
         if not math.isfinite(level2) or level2 <= 0:
             return self.result("infeasible", "the torque limits allow no marking speed", path=jp)
-        plan = plan_optimal(pd, None, extra_limit=np.where(marking, level2, np.nan))
+        top = np.where(marking, level2, np.nan)
+        plan = plan_optimal(pd, None, extra_limit=top)
         if not plan.ok:
             return self.result("infeasible", plan.message, path=jp, plan=plan)
         if plan.duration > MAX_JOB_DURATION_S:
@@ -299,6 +302,13 @@ class _Job:
         else:
             traj = plan_trajectory(P, spline, plan, robot, split=p.split)
         traj = _with_laser(traj, jp, v_level)
+        slow = None
+        if path is not None and p.voltage_limit:  # dips where the scanner cannot hold the spot
+            plan, traj, slow = slow_down(
+                plan, traj, pd.S, lambda xt: plan_optimal(pd, None, extra_limit=np.fmin(top, xt)),
+                lambda pl: _with_laser(spot_trajectory(P, path, pl, robot), jp, v_level),
+                robot, v_level, P.at, MAX_JOB_DURATION_S,
+            )  # fmt: skip
         tm["plan"] = (time.perf_counter() - t2) * 1e3
         self.ctl.report(0.4)
         self.ctl.check()
@@ -320,7 +330,8 @@ class _Job:
                        f"over the tolerance of {p.error_tol_m * 1e3:g} mm: lower the speed or "
                        "add knots")  # fmt: skip
         return self.result(status, message, path=jp, plan=plan, traj=traj, sim=sim,
-                           v_const=v_level, n_knots=len(spline.S), part_by_part_s=pbp)  # fmt: skip
+                           v_const=v_level, n_knots=len(spline.S), part_by_part_s=pbp,
+                           slowdown=slow)  # fmt: skip
 
 
 def _refined(knots: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:
@@ -437,6 +448,8 @@ def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str,
         "voltage_saturated_fraction": _r(sim.u_saturated_fraction) if sim is not None else None,
         "timings_ms": {k: round(v, 3) for k, v in res.timings_ms.items()},
     }
+    if res.slowdown is not None:
+        s.update(res.slowdown.report(res.v_const, res.path.contour.at if res.path else None))
     if res.path is not None and plan is not None and plan.ok and traj is not None:
         starts = res.path.starts[res.path.on]
         s["entry_speed_m_s"] = [_r(float(v), 4) for v in np.interp(starts, traj.s, traj.spot_speed)]

@@ -240,14 +240,51 @@ def _backward(
     return xs[r], (pd.n - k if k >= 0 else -1)
 
 
+def _pass_under(
+    pd: PathDynamics, x0: float, top: np.ndarray, forward: bool
+) -> tuple[np.ndarray, int]:
+    """The forward (eq 22) or backward (eq 23) pass under a ``top`` that may dip (a local
+    slow-down): where the top falls faster than the pass can brake, the pass restarts on the top
+    there; the other pass, which meets the dip from its far side, brakes into it, and the
+    pointwise minimum keeps that one. Returns the pass and the index of a failure the top does
+    not explain (−1 when none)."""
+    n = pd.n
+    xs = np.full(n + 1, np.nan)
+    lo, hi, x = 0, n, x0  # the grid still to run: [lo, hi]
+    while True:
+        sub = _sub_dynamics(pd, slice(lo, hi + 1))
+        part, k = (_forward if forward else _backward)(sub, x, top[lo : hi + 1])
+        xs[lo : hi + 1] = part
+        if k < 0:
+            return xs, -1
+        j = lo + k
+        prev = xs[j - 1] if forward else xs[j + 1]
+        if not top[j] < prev:  # the top did not fall here: the torques fail on their own
+            return xs, j
+        x = float(top[j])
+        xs[j] = x
+        lo, hi = (j, hi) if forward else (lo, j)
+
+
+def _sub_dynamics(pd: PathDynamics, sl: slice) -> PathDynamics:
+    """The path dynamics on a slice of the grid."""
+    return PathDynamics(pd.S[sl], pd.a[sl], pd.b[sl], pd.c[sl], pd.tau_max, pd.theta[sl],
+                        pd.f_sp[sl], pd.f_sh[sl])  # fmt: skip
+
+
 def plan_paper(
     pd: PathDynamics,
     speed_cap: float | None = 0.53,
     v0: float = 0.0,
     vn: float = 0.0,
+    *,
+    x_top: np.ndarray | None = None,
 ) -> PlanResult:
     """The paper's planner: constant speed from eq 17 (and the cap), forward pass from v0 at the
     largest admissible S̈ (eq 22), backward pass from vn at the smallest (eq 23), pointwise minimum.
+
+    ``x_top``: an optional bound on Ṡ² per grid point (nan: none) under the constant level, where
+    the scanner needs the spot slower (:mod:`mmlib.stages.slowdown`); the level stays v_const.
     """
     x_lim = pd.limit_curve()
     cap2 = math.inf if speed_cap is None else float(speed_cap) ** 2
@@ -268,8 +305,13 @@ def plan_paper(
             "path there (knots farther apart) or raise the torque limits or alpha"
         )
     top = np.full(pd.n + 1, x_const)
-    xf, kf = _forward(pd, v0**2, top, x_const)
-    xb, kb = _backward(pd, vn**2, top, x_const)
+    if x_top is not None and np.any(np.asarray(x_top) < x_const):  # a local slow-down
+        top = np.minimum(top, np.where(np.isnan(x_top), np.inf, x_top))
+        xf, kf = _pass_under(pd, v0**2, top, forward=True)
+        xb, kb = _pass_under(pd, vn**2, top, forward=False)
+    else:
+        xf, kf = _forward(pd, v0**2, top, x_const)
+        xb, kb = _backward(pd, vn**2, top, x_const)
     if kf >= 0 or kb >= 0:
         k = kf if kf >= 0 else kb
         msg = f"no admissible acceleration at S = {pd.S[k] * 1e3:.1f} mm within the torque limits"

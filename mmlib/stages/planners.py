@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 
+import numpy as np
+
 from mmlib.design import Params, Planner
 from mmlib.model.params import MacroParams
 from mmlib.stages.planner import ArmPath, PathDynamics, PlanResult, path_dynamics, plan_paper
@@ -28,3 +30,11 @@ def plan_spline(
         return None, None, st.value, msg
     plan = PLANNERS[params.planner](pd, params.speed_cap_m_s)
     return pd, plan, plan.status.value, plan.message
+
+
+def plan_under(pd: PathDynamics, params: Params, x_top: np.ndarray) -> PlanResult:
+    """The design's planner on ``pd`` with a bound on Ṡ² per grid point (nan: none) beside its
+    speed cap: the local slow-down where the scanner needs it (:mod:`mmlib.stages.slowdown`)."""
+    if params.planner is Planner.OPTIMAL:
+        return plan_optimal(pd, params.speed_cap_m_s, extra_limit=x_top)
+    return plan_paper(pd, params.speed_cap_m_s, x_top=x_top)

@@ -366,6 +366,22 @@ def _micro_commands_feedforward(
     return np.vstack([u, u[-1:]]), y[:, 1]  # commands, and the angles wanted at each t_k
 
 
+def planned_commands(
+    traj: Trajectory, robot: RobotParams, target_at: TargetFn | None = None
+) -> np.ndarray:
+    """The galvo commands (V, (n, 2)) the controller's feedforward gives when the arm is exactly
+    on its plan (eq 26 with no measured error): the voltage the plan itself needs, before the
+    online correction of the arm's error (eq 25) and before any clipping."""
+    os_ = robot.oversample
+    K = (len(traj.t) - 1) // os_
+    theta = np.ascontiguousarray(traj.theta[: K * os_ + 1 : os_])
+    none = np.zeros(0)
+    run = MacroRun(theta, np.zeros_like(theta), np.zeros((K, 2)), none, none, none, 0.0)
+    model = ScannerModel(nominal_servos(robot.micro))
+    u, _ = _micro_commands_feedforward(traj, run, robot, model, target_at)
+    return np.asarray(u)
+
+
 def simulate(
     traj: Trajectory,
     robot: RobotParams,
@@ -431,4 +447,12 @@ def simulate(
     return SimResult(t, spot, traj.spot, err, theta, tau, theta_m, u, run.saturated_fraction, u_sat)
 
 
-__all__ = ["MicroMode", "SimOptions", "SimResult", "galvo_fk", "simulate", "simulate_macro"]
+__all__ = [
+    "MicroMode",
+    "SimOptions",
+    "SimResult",
+    "galvo_fk",
+    "planned_commands",
+    "simulate",
+    "simulate_macro",
+]
