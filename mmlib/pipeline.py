@@ -373,13 +373,15 @@ def make_summary(res: PipelineResult) -> dict[str, Any]:
 
 
 def _col_max(a: np.ndarray) -> list[float | None]:
-    return [_r(v, 4) for v in np.max(np.abs(a), axis=0)]
+    # per column: numpy reduces an (n, 2) array along its rows some ten times slower
+    return [_r(max(float(np.max(a[:, c])), -float(np.min(a[:, c]))), 4) for c in range(a.shape[1])]
 
 
 def _max_speed(traj: Trajectory) -> float:
     if len(traj.t) < 2:
         return 0.0
-    v = np.linalg.norm(np.diff(traj.spot, axis=0), axis=1) / np.diff(traj.t)
+    p = traj.spot
+    v = np.hypot(np.diff(p[:, 0]), np.diff(p[:, 1])) / np.diff(traj.t)
     return float(np.max(v))
 
 

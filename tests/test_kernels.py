@@ -26,6 +26,7 @@ from mmlib.stages.planner import path_dynamics
 from mmlib.stages.planner_optimal import plan_optimal
 from mmlib.stages.simulate import SimOptions, _galvo_run, expm_small, galvo_discrete, simulate
 from mmlib.stages.split import split_contour
+from mmlib.stages.timing import Hermite
 
 TOL = 1e-12
 
@@ -201,3 +202,20 @@ def test_closed_contour_targets_match(robot, monkeypatch):
     assert r.traj is not None, r.message
     fast, ref = both(lambda: simulate(r.traj, robot, SimOptions(), target_at=c.at), monkeypatch)
     assert_same_sim(fast, ref)
+
+
+def test_hermite_eval_is_the_numpy_hermite():
+    """σ, σ' and σ'' in one compiled pass (timing spot) against Hermite's three numpy calls,
+    inside and beyond the knots (clipped to the ends)."""
+    rng = np.random.default_rng(5)
+    x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.1, 20))])
+    y, m = np.cumsum(rng.uniform(0.0, 0.1, 21)), rng.uniform(0.2, 2.0, 21)
+    h = Hermite(x, y, m)
+    s = np.concatenate([rng.uniform(-0.1, x[-1] + 0.1, 500), x])
+    sc = np.clip(s, 0.0, x[-1])
+    hi = float(y[-1]) * 0.99  # the value's clip
+    for fn in (kernels.hermite_eval, kernels.hermite_eval.py_func):
+        val, d1, d2 = fn(x, y, m, s, 0.0, hi)
+        np.testing.assert_allclose(val, np.clip(h(sc), 0.0, hi), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(d1, h(sc, 1), rtol=0, atol=1e-12 * np.max(np.abs(d1)))
+        np.testing.assert_allclose(d2, h(sc, 2), rtol=0, atol=1e-12 * np.max(np.abs(d2)))

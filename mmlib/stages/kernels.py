@@ -325,6 +325,64 @@ def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, le
     return off
 
 
+@kernel
+def galvo_inverse(y, coef, h, os_):
+    """The galvo's inverse model a ÿ + b ẏ + k y = g k u on wanted angles y (K, 2·os + 3, 2) at
+    the half-steps from k·os − ½ to k·os + os + ½ of each macro period (deg): per axis coef
+    (2, 4) = inertia, damping, stiffness, input coefficient; ÿ the second difference at the
+    half-steps around each hold interval, ẏ the difference across it (the numpy path of
+    :func:`mmlib.stages.simulate._micro_commands_feedforward`). Returns u (K·os + 1, 2) (V), the
+    last row repeated."""
+    K = y.shape[0]
+    u = np.empty((K * os_ + 1, 2))
+    h2 = h * h
+    for c in range(2):
+        a, b, k, g = coef[c, 0], coef[c, 1], coef[c, 2], coef[c, 3]
+        for q in range(K):
+            for j in range(os_):
+                d = 2 * j
+                y_mh, y_n, y_ph = y[q, d, c], y[q, d + 1, c], y[q, d + 2, c]
+                y_n1, y_3h = y[q, d + 3, c], y[q, d + 4, c]
+                dd = (y_3h - 2 * y_ph + y_mh) / h2
+                dv = (y_n1 - y_n) / h
+                u[q * os_ + j, c] = (a * dd + b * dv + k * y_ph) / g
+        u[K * os_, c] = u[K * os_ - 1, c]
+    return u
+
+
+@kernel
+def hermite_eval(x, y, m, s, lo, hi):
+    """A piecewise cubic Hermite map (knots x, values y, slopes m) at s clipped to [x0, xn]:
+    its value clipped to [lo, hi], first and second derivative (n,) each
+    (:class:`mmlib.stages.timing.Hermite`, the same arithmetic)."""
+    n, p = s.shape[0], x.shape[0]
+    val, d1, d2 = np.empty(n), np.empty(n), np.empty(n)
+    for r in range(n):
+        v = min(max(s[r], x[0]), x[p - 1])
+        a, b = 0, p  # searchsorted(x, v, side="right") − 1, kept in 0 … p − 2
+        while a < b:
+            mid = (a + b) // 2
+            if x[mid] > v:
+                b = mid
+            else:
+                a = mid + 1
+        i = min(max(a - 1, 0), p - 2)
+        h = x[i + 1] - x[i]
+        u = (v - x[i]) / h
+        y0, y1 = y[i], y[i + 1]
+        m0, m1 = m[i] * h, m[i + 1] * h
+        u2 = u * u
+        u3 = u2 * u
+        f = (2 * u3 - 3 * u2 + 1) * y0 + (u3 - 2 * u2 + u) * m0
+        f = f + (3 * u2 - 2 * u3) * y1 + (u3 - u2) * m1
+        val[r] = min(max(f, lo), hi)
+        g = (6 * u2 - 6 * u) * (y0 - y1) + (3 * u2 - 4 * u + 1) * m0
+        d1[r] = (g + (3 * u2 - 2 * u) * m1) / h
+        g = (12 * u - 6) * (y0 - y1) + (6 * u - 4) * m0
+        d2[r] = (g + (6 * u - 2) * m1) / (h * h)
+    return val, d1, d2
+
+
 # --- micro: the galvo servo at the micro period --------------------------------------------------
 @kernel
 def galvo_run(u_cmd, Ad, Bd, x0, vmax, wanted, gain, os_):
@@ -491,8 +549,10 @@ __all__ = [
     "controllable_upper",
     "estimated_offsets",
     "extreme_pass",
+    "galvo_inverse",
     "galvo_run",
     "greedy_forward",
+    "hermite_eval",
     "kernel",
     "macro_loop",
     "polyline_offsets",

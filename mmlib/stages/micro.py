@@ -128,8 +128,8 @@ def spot_trajectory(
     with Ṡ = σ' ṡ and S̈ = σ'' ṡ² + σ' s̈ (the chain rule of :class:`SpotPath`)."""
     t = micro_times(plan.duration, robot)
     s, sd, sdd = plan.sample(t)
-    d1, d2 = path.dS(s, 1), path.dS(s, 2)
-    arm = (path.S_of(s), d1 * sd, d2 * sd * sd + d1 * sdd)
+    S, d1, d2 = path.S_slopes(s)
+    arm = (S, d1 * sd, d2 * sd * sd + d1 * sdd)
     return trajectory_at(
         contour, path.spline, robot, t, s, arm, sd, plan.v_const, correction=correction
     )

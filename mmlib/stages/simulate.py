@@ -31,6 +31,7 @@ from mmlib.stages.contour import Contour
 from mmlib.stages.kernels import (
     compiled,
     estimated_offsets,
+    galvo_inverse,
     galvo_run,
     macro_loop,
     polyline_offsets,
@@ -355,6 +356,10 @@ def _micro_commands_feedforward(
     y = _predicted_targets(
         traj, run, robot, MicroMode.FEEDFORWARD, span, target_at, model.correction
     )
+    if compiled():  # one pass instead of a dozen strided temporaries per axis
+        coef = np.array([[sv.inertia, sv.damping, sv.stiffness, sv.input_coeff]
+                         for sv in model.servos])  # fmt: skip
+        return galvo_inverse(y, coef, h, os_), y[:, 1]
     cols = []
     for c, sv in enumerate(model.servos):  # span index 2j + 1 is t_n, n = k·os + j
         yc = y[..., c]
@@ -443,7 +448,7 @@ def simulate(
         theta_m = np.zeros((len(t), 2))
         u_sat = 0.0
     spot = fk(theta, mp) + rot(theta[:, 1], real.head.offset(theta_m))  # [P1] §5
-    err = np.linalg.norm(spot - traj.spot, axis=1)
+    err = np.hypot(spot[:, 0] - traj.spot[:, 0], spot[:, 1] - traj.spot[:, 1])
     return SimResult(t, spot, traj.spot, err, theta, tau, theta_m, u, run.saturated_fraction, u_sat)
 
 

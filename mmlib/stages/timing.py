@@ -21,7 +21,7 @@ from enum import StrEnum
 import numpy as np
 
 from mmlib.stages.contour import Contour
-from mmlib.stages.kernels import tridiagonal_solve
+from mmlib.stages.kernels import compiled, hermite_eval, tridiagonal_solve
 from mmlib.stages.split import EndCondition, Spline
 
 MIN_SLOPE_SHARE = 0.05  # σ' below this share of its mean: the C2 map is refused for PCHIP's
@@ -117,11 +117,19 @@ class SpotPath:
     def dS(self, s: np.ndarray, order: int = 1) -> np.ndarray:
         return np.asarray(self.sigma(np.clip(s, 0.0, self.length), order))
 
+    def S_slopes(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """S = σ(s), σ' and σ'' at once (s a 1-D array): one compiled pass, or the three
+        numpy evaluations (``MMLIB_JIT=0``)."""
+        s = np.asarray(s, dtype=float)
+        if compiled() and s.ndim == 1:
+            sg = self.sigma
+            return hermite_eval(sg.x, sg.y, sg.m, s, 0.0, self.spline.length)
+        return self.S_of(s), self.dS(s, 1), self.dS(s, 2)
+
     def derivatives(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """P_M(σ(s)) and its first two derivatives in s (the chain rule above)."""
-        s = np.asarray(s, dtype=float)
-        d1, d2 = self.dS(s, 1), self.dS(s, 2)
-        P, Ps, Pss = self.spline.derivatives(self.S_of(s))
+        S, d1, d2 = self.S_slopes(s)
+        P, Ps, Pss = self.spline.derivatives(S)
         return P, Ps * d1[..., None], Pss * (d1 * d1)[..., None] + Ps * d2[..., None]
 
 
