@@ -262,6 +262,10 @@ def estimated_offsets(theta, e_k, de_k, span, dt, os_, target, lengths):
     return off
 
 
+# the Taylor series' factors as products (a division costs some 15 multiplications' time)
+C2, C6, C12, C20, C30, C42, C56, C72, C90 = (1.0 / k for k in (2, 6, 12, 20, 30, 42, 56, 72, 90))
+
+
 @kernel
 def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, lengths):
     """:func:`estimated_offsets` with the targets on the contour itself: P(s) of the polyline
@@ -309,12 +313,16 @@ def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, le
             d1, d2 = t1 - a1, t2 - a2
             if abs(d1) < 0.05 and abs(d2) < 0.05:
                 z = d1 * d1
-                cd = 1.0 - z / 2 * (1.0 - z / 12 * (1.0 - z / 30 * (1.0 - z / 56 * (1.0 - z / 90))))
-                sd = d1 * (1.0 - z / 6 * (1.0 - z / 20 * (1.0 - z / 42 * (1.0 - z / 72))))
+                cd = 1.0 - z * C2 * (
+                    1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90)))
+                )
+                sd = d1 * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
                 c1, s1 = ca1 * cd - sa1 * sd, sa1 * cd + ca1 * sd
                 z = d2 * d2
-                cd = 1.0 - z / 2 * (1.0 - z / 12 * (1.0 - z / 30 * (1.0 - z / 56 * (1.0 - z / 90))))
-                sd = d2 * (1.0 - z / 6 * (1.0 - z / 20 * (1.0 - z / 42 * (1.0 - z / 72))))
+                cd = 1.0 - z * C2 * (
+                    1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90)))
+                )
+                sd = d2 * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
                 c2, s2 = ca2 * cd - sa2 * sd, sa2 * cd + ca2 * sd
             else:
                 c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
