@@ -216,3 +216,13 @@ def test_point_at_is_at_for_one_point_bit_for_bit():
         edge = [0.0, L, 2 * L, -L, *c.vertex_s, np.nextafter(L, 0)]
         for s in np.concatenate([rng.uniform(-L, 3 * L, 200), edge]):
             assert np.array_equal(c.point_at(s), c.at(np.array([s]))[0]), (c.closed, s)
+
+
+def test_project_point_is_project_for_one_point():
+    """The order's single-point projection (plain Python on a few segments) is Contour.project."""
+    rng = np.random.default_rng(6)
+    for c in (Contour(rng.normal(size=(9, 2)), closed=True), Contour(rng.normal(size=(30, 2)))):
+        for q in rng.normal(size=(200, 2)):
+            s, d = c.project(q[None, :])
+            got = c.project_point(q)
+            assert abs(got[0] - s[0]) <= 1e-15 and abs(got[1] - d[0]) <= 1e-15, (q, got, s, d)

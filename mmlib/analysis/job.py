@@ -143,16 +143,19 @@ def _segments_cross(p: np.ndarray, q: np.ndarray) -> np.ndarray | None:
 
 def overlaps(contours: list[Contour]) -> list[tuple[int, int, np.ndarray]]:
     """Pairs of contours that cross or touch, with one point where they do."""
-    boxes = [(c.points.min(axis=0), c.points.max(axis=0)) for c in contours]
+    if len(contours) < 2:
+        return []
+    lo = np.array([c.points.min(axis=0) for c in contours])
+    hi = np.array([c.points.max(axis=0) for c in contours])
+    # the pairs whose boxes meet, all at once (a Python loop over every pair is quadratic)
+    meet = np.ones((len(contours), len(contours)), dtype=bool)
+    for c in (0, 1):
+        meet &= (lo[:, None, c] <= hi[None, :, c]) & (lo[None, :, c] <= hi[:, None, c])
     out = []
-    for i in range(len(contours)):
-        for j in range(i + 1, len(contours)):
-            (lo1, hi1), (lo2, hi2) = boxes[i], boxes[j]
-            if np.any(lo1 > hi2) or np.any(lo2 > hi1):
-                continue
-            x = _segments_cross(contours[i].path_points, contours[j].path_points)
-            if x is not None:
-                out.append((i, j, x))
+    for i, j in zip(*np.nonzero(np.triu(meet, 1)), strict=True):
+        x = _segments_cross(contours[i].path_points, contours[j].path_points)
+        if x is not None:
+            out.append((int(i), int(j), x))
     return out
 
 

@@ -7,12 +7,14 @@ Loading from files lives in :mod:`mmlib.io.contour_io`.
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
 DEFAULT_CORNER_DEG = 20.0
+SCALAR_SEGMENTS = 64  # a single point is projected in plain Python onto this many segments
 
 
 class ContourError(ValueError):
@@ -177,6 +179,27 @@ class Contour:
         rows = np.arange(len(q))
         s = self.vertex_s[k] + t[rows, k] * np.sqrt(L2[k])
         return s, dist[rows, k]
+
+    def project_point(self, q: np.ndarray) -> tuple[float, float]:
+        """:meth:`project` of one point (s, distance); contours of a few segments in plain
+        Python, the same arithmetic (a job's order projects thousands of single points)."""
+        if len(self.points) > SCALAR_SEGMENTS:
+            s, d = self.project(np.asarray(q, dtype=float)[None, :])
+            return float(s[0]), float(d[0])
+        qx, qy = float(q[0]), float(q[1])
+        vs, pp = self._lists
+        best, k_best, t_best = math.inf, 0, 0.0
+        for k in range(len(pp) - 1):
+            (ax, ay), (bx, by) = pp[k], pp[k + 1]
+            ux, uy = bx - ax, by - ay
+            t = min(max(((qx - ax) * ux + (qy - ay) * uy) / (ux * ux + uy * uy), 0.0), 1.0)
+            dx, dy = qx - (ax + t * ux), qy - (ay + t * uy)
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best:  # the first of equals, as np.argmin
+                best, k_best, t_best = d, k, t
+        (ax, ay), (bx, by) = pp[k_best], pp[k_best + 1]
+        L = math.sqrt((bx - ax) * (bx - ax) + (by - ay) * (by - ay))
+        return vs[k_best] + t_best * L, best
 
     @cached_property
     def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

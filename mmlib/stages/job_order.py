@@ -91,8 +91,7 @@ def _entry(contour: Contour, frm: np.ndarray, heading: np.ndarray | None) -> tup
         a, b = contour.points[0], contour.points[-1]
         return (0.0, False) if np.linalg.norm(a - frm) <= np.linalg.norm(b - frm) else (
             contour.length, True)  # fmt: skip
-    s, _ = contour.project(np.asarray(frm, dtype=float)[None, :])
-    s0 = float(np.asarray(s).ravel()[0])
+    s0, _ = contour.project_point(frm)
     if heading is None:
         return s0, False
     t = contour.tangent(np.array([s0]))[0]
@@ -122,7 +121,7 @@ def _closed_entry(
     seg = b - a
     seg_len = np.linalg.norm(seg, axis=1)
     tan = seg / np.maximum(seg_len, 1e-15)[:, None]
-    s_near = float(np.asarray(c.project(here[None, :])[0]).ravel()[0])
+    s_near = c.project_point(here)[0]
     k_near = int(np.clip(np.searchsorted(c.vertex_s, s_near, side="right") - 1, 0, len(a) - 1))
     cand_s = np.concatenate([[s_near], c.vertex_s[:-1] + 0.5 * seg_len])
     p = np.vstack([c.point_at(s_near), 0.5 * (a + b)])
