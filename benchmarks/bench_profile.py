@@ -4,9 +4,9 @@
 
 Every part is timed alone on the outputs of the parts before it, the same calls ``mmlib.pipeline``
 makes with the default options (auto knots, paper planner, feedforward micro, encoders, voltage
-limit); medians of ``--repeat`` warm runs, and the load average at the start and the end. The
-parts of a stage add up to about the stage as the pipeline times it (``run``'s own timings are
-printed beside them). The first line reports the kernels' first call in this process: numba's
+limit, timing spot with its voltage check); medians of ``--repeat`` warm runs, and the load
+average at the start and the end. The parts of a stage add up to about the stage as the pipeline
+times it (``run``'s own timings are printed beside them). The first line reports the kernels' first call in this process: numba's
 start-up and the cache load (or the compilation, when no cache is there yet).
 """
 
@@ -29,9 +29,10 @@ from mmlib.resources import ASSETS_DIR
 from mmlib.stages import kernels
 from mmlib.stages import simulate as sim
 from mmlib.stages.knots import auto_knots
-from mmlib.stages.micro import plan_trajectory
+from mmlib.stages.micro import spot_trajectory
 from mmlib.stages.planner import path_dynamics, plan_paper
 from mmlib.stages.split import split_contour
+from mmlib.stages.timing import spot_path
 from mmlib.stages.workspace import check_field, geometry_problem
 
 
@@ -69,10 +70,11 @@ def main() -> None:
     opts = design.params
     knots = auto_knots(contour, min(robot.micro.field_half_m), spacing_m=opts.knot_spacing_m)
     spline = split_contour(contour, knots)
-    pd, _, _ = path_dynamics(spline, robot.macro, opts.grid_step_m)
+    path = spot_path(contour, spline)  # timing spot, the default
+    pd, _, _ = path_dynamics(path, robot.macro, opts.grid_step_m)
     assert pd is not None
     plan = plan_paper(pd, opts.speed_cap_m_s)
-    traj = plan_trajectory(contour, spline, plan, robot)
+    traj = spot_trajectory(contour, path, plan, robot)
     mrun = sim.simulate_macro(traj, robot)
     theta = sim.hermite(traj.t, mrun.sub_t, mrun.sub_theta, mrun.sub_omega)
     model = ScannerModel(nominal_servos(robot.micro))  # the simulation's default controller side
@@ -88,24 +90,30 @@ def main() -> None:
 
     def error(theta, theta_m):
         spot = spot_position(theta, theta_m, robot.macro, robot.micro)
-        return np.linalg.norm(spot - traj.spot, axis=1)
+        return np.hypot(spot[:, 0] - traj.spot[:, 0], spot[:, 1] - traj.spot[:, 1])
 
+    def volts():
+        return sim.planned_commands(traj, robot, contour.at)
+
+    field = min(robot.micro.field_half_m)
     parts = {
         "split": [
-            ("auto knots (mmlib.stages.knots)", lambda: auto_knots(contour, min(robot.micro.field_half_m))),
+            ("auto knots (mmlib.stages.knots)", lambda: auto_knots(contour, field)),
             ("spline through the knots (eqs 1–7)", lambda: split_contour(contour, knots)),
             ("contour checks: reach, self-crossing", lambda: geometry_problem(contour, robot)),
-            ("field check of P − P_M", lambda: check_field(contour, spline, robot)),
+            ("spot timing's map σ (mmlib.stages.timing)", lambda: spot_path(contour, spline)),
+            ("field check of P − P_M(σ)", lambda: check_field(contour, spline, robot, s_to_S=path.S_of)),
         ],
         "plan": [
-            ("path dynamics on the 1 mm grid (eqs 9–14)", lambda: path_dynamics(spline, robot.macro)),
+            ("path dynamics on the 1 mm grid (eqs 9–14)", lambda: path_dynamics(path, robot.macro)),
             ("paper planner (eqs 17, 22, 23)", lambda: plan_paper(pd, opts.speed_cap_m_s)),
-            ("micro plan: every 0.1 ms", lambda: plan_trajectory(contour, spline, plan, robot)),
+            ("micro plan: every 0.1 ms", lambda: spot_trajectory(contour, path, plan, robot)),
+            ("the plan's galvo voltage (slow-down check)", lambda: volts()),
         ],
         "simulate": [
             ("macro closed loop, RK4 (eq 24, kernel)", lambda: sim.simulate_macro(traj, robot)),
             ("macro state every 0.1 ms (Hermite)", lambda: dense(mrun)),
-            ("micro targets + galvo inverse (eqs 25–26)", lambda: commands(mrun)),
+            ("micro targets + galvo inverse (eqs 25–26, kernels)", lambda: commands(mrun)),
             ("galvo at 10 kHz, voltage limit (kernel)", lambda: sim._galvo_run(u, robot.micro, 10.0)),
             ("spot and error", lambda: error(theta, theta_m)),
         ],
