@@ -269,11 +269,12 @@ class _Job:
             return self.result("invalid", f"the job's path cannot be split: {e}", path=jp)
         if fc is not None and not fc.ok:
             a, b = fc.intervals()[0]
+            x, y = P.at(np.array([a]))[0] * 1e3
             return self.result("field", f"{_piece_name(jp, a, 'takes')} the micro out of its "
-                               f"field (max offset {fc.max_offset_m * 1e3:.2f} mm, field "
-                               f"±{field * 1e3:.2f} mm) around s = {a * 1e3:.0f}–"
-                               f"{b * 1e3:.0f} mm of the job: add knots (a smaller knot "
-                               "spacing) or split the contour", path=jp)  # fmt: skip
+                               f"field at ({x:.1f}, {y:.1f}) mm (max offset "
+                               f"{fc.max_offset_m * 1e3:.2f} mm, field ±{field * 1e3:.2f} mm{_less(p)}) "
+                               f"around s = {a * 1e3:.0f}–{b * 1e3:.0f} mm of the job: add knots "
+                               "(a smaller knot spacing) or split the contour", path=jp)  # fmt: skip
         tm["split"] = (time.perf_counter() - t1) * 1e3
         self.ctl.report(0.15)
         self.ctl.check()
@@ -335,6 +336,11 @@ class _Job:
         return self.result(status, message, path=jp, plan=plan, traj=traj, sim=sim,
                            v_const=v_level, n_knots=len(spline.S), part_by_part_s=pbp,
                            slowdown=slow)  # fmt: skip
+
+
+def _less(p: Params) -> str:
+    m = p.field_margin_m
+    return f" less the {m * 1e3:.2f} mm margin" if m > 0 else ""
 
 
 def _refined(knots: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:

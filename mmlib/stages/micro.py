@@ -153,6 +153,9 @@ def trajectory_at(
     mp, up = robot.macro, robot.micro
     S, Sd, Sdd = arm
     theta, omega, alpha, tau, macro = _arm(spline, mp, S, Sd, Sdd)
+    # IK gives angles in (−π, π]: a contour across the base frame's −x axis would make the
+    # reference jump by 2π there and the joint servo (eq 24) turn the arm a full circle
+    theta = np.unwrap(theta, axis=0)
     spot = contour.at(s) if split else macro.copy()
     off = micro_offset(spot, theta, mp) if split else np.zeros_like(macro)
     cmd = correction.command(off) if correction is not None and split else off
