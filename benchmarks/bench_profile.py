@@ -6,8 +6,9 @@ Every part is timed alone on the outputs of the parts before it, the same calls 
 makes with the default options (auto knots, paper planner, feedforward micro, encoders, voltage
 limit, timing spot with its voltage check); medians of ``--repeat`` warm runs, and the load
 average at the start and the end. The parts of a stage add up to about the stage as the pipeline
-times it (``run``'s own timings are printed beside them). The first line reports the kernels' first call in this process: numba's
-start-up and the cache load (or the compilation, when no cache is there yet).
+times it (``run``'s own timings are printed beside them). The first line reports the kernels'
+first call in this process: numba's start-up and the cache load (or the compilation, when no
+cache is there yet).
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ from mmlib.design import Params
 from mmlib.io.export import read_csv_table
 from mmlib.stages.contour import Contour
 from mmlib.stages.job_order import containers, inside_ok, order_job, travel_length
+from mmlib.stages.workspace import geometry_problem, geometry_suspects
 
 V = 0.53
 
@@ -226,3 +227,21 @@ def test_project_point_is_project_for_one_point():
             s, d = c.project(q[None, :])
             got = c.project_point(q)
             assert abs(got[0] - s[0]) <= 1e-15 and abs(got[1] - d[0]) <= 1e-15, (q, got, s, d)
+
+
+def test_the_drawings_screen_flags_every_contour_the_check_refuses(robot):
+    """check_contours asks geometry_problem only about the contours geometry_suspects flags: the
+    screen must flag every one it would refuse (out of reach, dead zone, crossing, folding)."""
+    rng = np.random.default_rng(8)
+    cs = []
+    for _ in range(300):
+        k, c0 = rng.integers(3, 9), rng.uniform([-1.6, -1.6], [1.6, 1.6])
+        pts = c0 + rng.normal(size=(k, 2)) * rng.choice([0.01, 0.1, 0.5])
+        cs.append(Contour(pts, closed=bool(rng.integers(0, 2))))
+    cs.append(Contour(np.array([[0.9, 0], [1.0, 0], [0.95, 0]])))  # folds back onto itself
+    cs.append(Contour(np.array([[0.9, 0], [1, 0], [1, 0.1], [0.95, 0], [0.9, 0.1]]), closed=True))
+    refused = np.array([geometry_problem(c, robot) is not None for c in cs])
+    flagged = geometry_suspects(cs, robot)
+    assert refused.sum() > 30 and (~refused).sum() > 30  # both kinds are there
+    assert not np.any(refused & ~flagged)
+    assert refused[-1] and refused[-2]

@@ -41,7 +41,12 @@ from mmlib.stages.simulate import SimResult, simulate
 from mmlib.stages.slowdown import SlowDown, slow_down
 from mmlib.stages.split import EndCondition, SplitError, split_contour, unsplit
 from mmlib.stages.timing import SpotPath, power_rel, spot_path
-from mmlib.stages.workspace import DEAD_ZONE_MARGIN_M, check_field, geometry_problem
+from mmlib.stages.workspace import (
+    DEAD_ZONE_MARGIN_M,
+    check_field,
+    geometry_problem,
+    geometry_suspects,
+)
 
 MIN_CONTOUR_M = 1e-3  # shorter than this is a dot, not a contour to mark
 DUPLICATE_TOL_M = 1e-6
@@ -93,13 +98,14 @@ def _where(c: Contour) -> str:
 
 def check_contours(contours: list[Contour], robot: RobotParams) -> None:
     """JobError naming the first contour that cannot be marked (index, where, why)."""
+    suspect = geometry_suspects(contours, robot)  # the whole drawing screened at once
     for i, c in enumerate(contours):
         if c.length < MIN_CONTOUR_M:
             raise JobError(
                 f"contour {i} ({_where(c)}) is too small: {c.length * 1e3:.3f} mm long, a job "
                 f"marks contours of at least {MIN_CONTOUR_M * 1e3:g} mm"
             )
-        bad = geometry_problem(c, robot)
+        bad = geometry_problem(c, robot) if suspect[i] else None
         if bad is not None:
             raise JobError(f"contour {i} ({_where(c)}): {bad[1]}")
 

@@ -58,6 +58,42 @@ def geometry_problem(contour: Contour, robot: RobotParams) -> tuple[str, str] | 
     return None
 
 
+def geometry_suspects(contours: list[Contour], robot: RobotParams) -> np.ndarray:
+    """For each contour, whether :func:`geometry_problem` may refuse it: a sound screen of a whole
+    drawing at once (every contour it refuses is flagged; a flagged one may still be fine), so a
+    job of hundreds of contours pays numpy's and GEOS's per-call costs once, not per contour.
+    Flags: a vertex beyond the reach, a segment nearer the base than the dead zone (its exact
+    distance: the check samples the segments), two segments of one contour that meet other than
+    at a shared vertex of neighbours."""
+    import shapely  # heavy (GEOS): loaded only when a drawing is checked
+
+    lo, hi = robot.macro.reach_m
+    owner = np.concatenate([np.full(len(c.path_points) - 1, i) for i, c in enumerate(contours)])
+    a = np.vstack([c.path_points[:-1] for c in contours])
+    b = np.vstack([c.path_points[1:] for c in contours])
+    flag = np.zeros(len(contours), dtype=bool)
+    far = (np.hypot(a[:, 0], a[:, 1]) > hi) | (np.hypot(b[:, 0], b[:, 1]) > hi)
+    d = b - a
+    L2 = d[:, 0] ** 2 + d[:, 1] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(np.where(L2 > 0, -(a[:, 0] * d[:, 0] + a[:, 1] * d[:, 1]) / L2, 0.0), 0, 1)
+    near = np.hypot(a[:, 0] + t * d[:, 0], a[:, 1] + t * d[:, 1]) < lo + DEAD_ZONE_MARGIN_M
+    flag[owner[far | near]] = True
+    segs = shapely.linestrings(np.stack([a, b], axis=1))
+    i, j = shapely.STRtree(segs).query(segs, predicate="intersects")
+    same = (j > i) & (owner[i] == owner[j])
+    i, j = i[same], j[same]
+    first = np.concatenate([[0], np.cumsum([len(c.path_points) - 1 for c in contours])])
+    n = first[owner[i] + 1] - first[owner[i]]
+    closed = np.array([c.closed for c in contours])[owner[i]]
+    ki, kj = i - first[owner[i]], j - first[owner[i]]
+    adjacent = (kj == ki + 1) | (closed & (ki == 0) & (kj == n - 1))
+    # neighbours share their vertex: they count only when they overlap (as self_intersections)
+    overlap = shapely.length(shapely.intersection(segs[i], segs[j])) > 0
+    flag[owner[i[~adjacent | overlap]]] = True
+    return flag
+
+
 def _scaled(contour: Contour, centre: np.ndarray, k: float) -> Contour:
     return Contour(centre + k * (contour.points - centre), closed=contour.closed, name=contour.name)
 
