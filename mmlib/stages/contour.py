@@ -116,6 +116,12 @@ class Contour:
     def _lists(self) -> tuple[list[float], list[list[float]]]:
         return self.vertex_s.tolist(), self.path_points.tolist()
 
+    def vertices_between(self, a: float, b: float) -> tuple[int, int]:
+        """i0, i1: the vertices of :attr:`path_points` strictly between arc lengths a and b are
+        i0 … i1 − 1 (``searchsorted`` right of a and left of b, by bisection of a list)."""
+        vs = self._lists[0]
+        return bisect.bisect_right(vs, a), bisect.bisect_left(vs, b)
+
     def point_at(self, s: float) -> np.ndarray:
         """P(s) at one arc length, (2,): :meth:`at` for a single point in plain Python, the same
         arithmetic (a job's order asks for thousands of single points; numpy's per-call cost is

@@ -26,6 +26,7 @@ field whatever the forearm's angle.
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 
@@ -68,9 +69,9 @@ SCALAR_VERTICES = 64  # a chord over at most this many vertices is measured in p
 def _chord_dev(contour: Contour, a: float, b: float) -> float:
     """Largest distance of P(s), a ≤ s ≤ b, from the chord P(a)P(b)."""
     vs = contour.vertex_s
-    i0, i1 = np.searchsorted(vs, a, side="right"), np.searchsorted(vs, b, side="left")
+    i0, i1 = contour.vertices_between(a, b)
     if i1 - i0 <= SCALAR_VERTICES:  # numpy's per-call cost is most of the work on a few points
-        return _chord_dev_few(contour, a, b, int(i0), int(i1))
+        return _chord_dev_few(contour, a, b, i0, i1)
     s = np.concatenate([[a], vs[i0:i1], [b]])
     p = contour.at(s)
     p0, ab = p[0], p[-1] - p[0]
@@ -233,8 +234,10 @@ def auto_knots(
     fixed = sorted({0.0, L, *fixed})
     # fill the stretches between corner windows (a stretch inside a corner span stays empty)
     knots = list(fixed)
+    his = [hi for _, hi in spans]  # the spans are disjoint and in order: one bisection each
     for a, b in itertools.pairwise(fixed):
-        if any(lo < b and hi > a for lo, hi in spans):
+        m = bisect.bisect_right(his, a)  # the first span ending after a
+        if m < len(spans) and spans[m][0] < b:
             continue
         knots += _fill(contour, a, b, spacing, CURVE_DEV_FRAC * f)
     s = _merge(np.asarray(knots), L, gap)
