@@ -267,11 +267,12 @@ C2, C6, C12, C20, C30, C42, C56, C72, C90 = (1.0 / k for k in (2, 6, 12, 20, 30,
 
 
 @kernel
-def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, lengths):
+def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, lengths, galvo):
     """:func:`estimated_offsets` with the targets on the contour itself: P(s) of the polyline
     through pp (N, 2) at cumulative arc lengths vs (N,), closed (1.0) or open (0.0), at the arc
     length s_rows (n,) interpolated at each point (:meth:`mmlib.stages.contour.Contour.at`, the
-    same arithmetic). Returns the offsets (K, L, 2) (m).
+    same arithmetic). Returns the offsets (K, L, 2) (m), or with galvo = (d1, d2) (m, not empty)
+    the mirror angles that put the spot there (deg, :func:`mmlib.model.kinematics.galvo_ik`).
 
     cos and sin of the estimated angles come from those of the angles at row k·os by the angle
     sum, the small difference δ (a macro period's motion and the error, |δ| ≲ 1e-2 rad) by its
@@ -282,6 +283,7 @@ def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, le
     m = vs.shape[0]
     length = vs[m - 1]
     l1, l2 = lengths[0], lengths[1]
+    angles = galvo.shape[0] == 2
     off = np.empty((K, L, 2))
     for k in range(K):
         b = min(k * os_, n - 1)
@@ -328,8 +330,11 @@ def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, le
                 c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
             dx = tx - (l1 * c1 + l2 * c2)
             dy = ty - (l1 * s1 + l2 * s2)
-            off[k, j, 0] = c2 * dx + s2 * dy
-            off[k, j, 1] = c2 * dy - s2 * dx
+            ox, oy = c2 * dx + s2 * dy, c2 * dy - s2 * dx
+            if angles:
+                ox = math.degrees(0.5 * math.atan(ox / galvo[0]))
+                oy = math.degrees(0.5 * math.atan(oy / galvo[1]))
+            off[k, j, 0], off[k, j, 1] = ox, oy
     return off
 
 

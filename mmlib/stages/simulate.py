@@ -301,12 +301,12 @@ def _predicted_targets(
     poly = _polyline(target_at)
     if compiled() and poly is not None:  # the contour's P(s) evaluated inside the kernel
         vs, pp, closed = poly
-        off = polyline_offsets(
-            traj.theta, e_k, de_k, span, dt, os_, traj.s, vs, pp, closed, lengths
+        up = robot.micro  # the mirror angles in the same pass, unless a correction comes between
+        galvo = np.zeros(0) if correction is not None else np.array([up.d1_m, up.d2_m])
+        out = polyline_offsets(
+            traj.theta, e_k, de_k, span, dt, os_, traj.s, vs, pp, closed, lengths, galvo
         )
-        if correction is not None:
-            off = correction.command(off)
-        return galvo_ik(off, robot.micro)
+        return out if correction is None else galvo_ik(correction.command(out), up)
     i, w = _row_weights(np.arange(K)[:, None] * os_ + span[None, :], len(traj.t))
     if target_at is None:
         target = _columns([_lerp(traj.spot[:, c], i, w) for c in (0, 1)])
