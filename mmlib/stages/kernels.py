@@ -396,6 +396,27 @@ def hermite_eval(x, y, m, s, lo, hi):
     return val, d1, d2
 
 
+@kernel
+def hermite_dense(t, tk, y, dy):
+    """Cubic Hermite dense output at times t of a state y (m, c) sampled at the uniform times tk
+    with derivative dy (:func:`mmlib.stages.simulate.hermite`, the same arithmetic)."""
+    n, m, nc = t.shape[0], tk.shape[0], y.shape[1]
+    h = tk[1] - tk[0]
+    out = np.empty((n, nc))
+    for r in range(n):
+        i = min(max(int((t[r] - tk[0]) / h), 0), m - 2)
+        u = (t[r] - tk[i]) / h
+        u2 = u * u
+        u3 = u2 * u
+        h00 = 2 * u3 - 3 * u2 + 1
+        h10 = (u3 - 2 * u2 + u) * h
+        h01 = -2 * u3 + 3 * u2
+        h11 = (u3 - u2) * h
+        for c in range(nc):
+            out[r, c] = h00 * y[i, c] + h10 * dy[i, c] + h01 * y[i + 1, c] + h11 * dy[i + 1, c]
+    return out
+
+
 # --- micro: the galvo servo at the micro period --------------------------------------------------
 @kernel
 def galvo_run(u_cmd, Ad, Bd, x0, vmax, wanted, gain, os_):
@@ -565,6 +586,7 @@ __all__ = [
     "galvo_inverse",
     "galvo_run",
     "greedy_forward",
+    "hermite_dense",
     "hermite_eval",
     "kernel",
     "macro_loop",

@@ -19,6 +19,7 @@ import numpy as np
 
 from mmlib.model.field_correction import FieldCorrection
 from mmlib.model.kinematics import fk, galvo_fk, galvo_ik, micro_offset, rot
+from mmlib.model.kinematics import spot as spot_position
 from mmlib.model.params import MacroParams, MicroParams, RobotParams
 from mmlib.model.scanner import (
     IdealHead,
@@ -33,6 +34,7 @@ from mmlib.stages.kernels import (
     estimated_offsets,
     galvo_inverse,
     galvo_run,
+    hermite_dense,
     macro_loop,
     polyline_offsets,
 )
@@ -171,6 +173,8 @@ def _columns(cols: list[np.ndarray]) -> np.ndarray:
 
 def hermite(t: np.ndarray, tk: np.ndarray, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
     """Cubic Hermite dense output of a state sampled at tk (uniform) with derivative dy."""
+    if compiled():
+        return hermite_dense(t, tk, y, dy)
     h = tk[1] - tk[0]
     i = np.clip(((t - tk[0]) / h).astype(np.intp), 0, len(tk) - 2)
     u = (t - np.take(tk, i)) / h
@@ -447,7 +451,10 @@ def simulate(
         u = np.zeros((len(t), 2))
         theta_m = np.zeros((len(t), 2))
         u_sat = 0.0
-    spot = fk(theta, mp) + rot(theta[:, 1], real.head.offset(theta_m))  # [P1] §5
+    if isinstance(real.head, IdealHead):  # fk + rot(θM2, offset) with cos, sin computed once
+        spot = spot_position(theta, theta_m, mp, real.head.micro)
+    else:
+        spot = fk(theta, mp) + rot(theta[:, 1], real.head.offset(theta_m))  # [P1] §5
     err = np.hypot(spot[:, 0] - traj.spot[:, 0], spot[:, 1] - traj.spot[:, 1])
     return SimResult(t, spot, traj.spot, err, theta, tau, theta_m, u, run.saturated_fraction, u_sat)
 
