@@ -120,3 +120,18 @@ def test_the_reference_contour_is_not_slowed(ref_contour, robot):
     assert r.ok, r.message
     assert r.summary["slowdowns"] == [] and r.summary["slowdown_rounds"] == 0
     assert r.summary["planned_voltage_max_V"] < VOLTAGE_RESERVE * 10.0
+
+
+def test_the_command_line_says_where_the_spot_slows(tmp_path, capsys):
+    from mmlib.cli.main import main
+
+    c = spike_line()
+    src = tmp_path / "spike.csv"
+    src.write_text("x_mm,y_mm\n" + "\n".join(f"{x:.6f},{y:.6f}" for x, y in c.points * 1e3))
+    knots = tmp_path / "knots.csv"
+    knots.write_text(f"s_m\n0\n{c.length:.9f}\n")
+    assert main(["run", str(src), "--knots", str(knots), "--speed", str(SPEED)]) == 0
+    out = capsys.readouterr().out
+    (line,) = [s for s in out.splitlines() if "the spot slows" in s]
+    assert line.startswith("note: the spot slows to ") and "% of v_const) around (900." in line
+    assert "±10 V" in line

@@ -66,7 +66,10 @@ def run_command(args: argparse.Namespace) -> int:
     if res.status == "tolerance":
         print(f"warning: tolerance: {res.message}", file=sys.stderr)
     if not args.quiet:
-        for note in res.notes:
+        notes = list(res.notes)
+        if res.slowdown is not None and res.path is not None:
+            notes += res.slowdown.notes(res.v_const, res.path.contour.at)
+        for note in notes:
             print(f"note: {note}")
         s = res.summary
         print(

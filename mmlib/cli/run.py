@@ -146,7 +146,10 @@ def run_command(args: argparse.Namespace) -> int:
         name = Path(args.contour or args.design).name
         raise UsageError(f"{name}: {res.status}: {res.message}{scale_hint(design, robot)}")
     if not args.quiet:
-        for note in notes:  # the loader's decisions (units, placement, paths left out)
+        said = list(notes)  # the loader's decisions (units, placement, paths left out)
+        if res.slowdown is not None and res.plan is not None:
+            said += res.slowdown.notes(res.plan.v_const, design.contour.at)
+        for note in said:
             print(f"note: {note}")  # stdout: a failed run keeps its one stderr line
         s = res.summary
         name = design.contour.name or Path(args.contour or args.design).name

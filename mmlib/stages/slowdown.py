@@ -121,6 +121,19 @@ class SlowDown:
     limit_V: float = 10.0
     spans: tuple[tuple[float, float, float], ...] = field(default=())  # (s0, s1, v_min)
 
+    def notes(self, v_const: float, at: Callable[[np.ndarray], np.ndarray]) -> list[str]:
+        """One line per slowed span, for the command line."""
+        out = []
+        for a, b, vmin in self.spans:
+            x, y = at(np.array([0.5 * (a + b)]))[0] * 1e3
+            out.append(f"the spot slows to {vmin:.3f} m/s ({vmin / v_const * 100:.0f} % of "
+                       f"v_const) around ({x:.1f}, {y:.1f}) mm, s = {a * 1e3:.1f}–{b * 1e3:.1f} "
+                       f"mm: the galvo would need {self.u_before_V:.1f} V of its "
+                       f"±{self.limit_V:g} V there at v_const (power follows)")  # fmt: skip
+        if not self.converged:
+            out.append("the slow-down did not bring the galvo under its limit everywhere")
+        return out
+
     def report(
         self, v_const: float, at: Callable[[np.ndarray], np.ndarray] | None = None
     ) -> dict[str, object]:
