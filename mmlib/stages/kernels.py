@@ -163,16 +163,22 @@ def macro_loop(base, kp, kv, lim, D, T, n_sub, lsb, r0, x0):
 
 # --- micro plan: the arm along the macro path at every micro period ------------------------------
 @kernel
-def arm_path(S, Sd, Sdd, knot_S, knot_xy, knot_M, lengths, D, elbow):
-    """θ, θ̇, θ̈, τ and the tip at points S of the spline P_M moved at Ṡ, S̈ (eqs 2–3, 9–12).
+def arm_path(S, Sd, Sdd, knot_S, knot_xy, knot_M, lengths, D, elbow, spot, galvo):
+    """θ, θ̇, θ̈, τ and the tip at points S of the spline P_M moved at Ṡ, S̈ (eqs 2–3, 9–12);
+    with spot targets (n, 2) (else no rows) also the micro offset R(−θ2)(spot − tip) and, with
+    galvo = (d1, d2) (else empty), its mirror angles (deg, :func:`mmlib.model.kinematics.galvo_ik`).
 
     The spline: knots at chord lengths knot_S (m,) through knot_xy (m, 2) with second derivatives
     knot_M (m, 2) (:class:`mmlib.stages.split.Spline`). The arm: link lengths (l1, l2), D = (D11,
     D12, D22), elbow ±1 (:mod:`mmlib.model.kinematics`, :mod:`mmlib.model.dynamics`; the numpy
     path of :func:`mmlib.stages.micro.plan_trajectory` computes the same with those functions).
-    Returns θ, θ̇, θ̈, τ and fk(θ), each (n, 2).
+    Returns θ, θ̇, θ̈, τ, fk(θ), the offsets and the angles, each (n, 2) (the last two without
+    rows when not asked for).
     """
     n, m = S.shape[0], knot_S.shape[0]
+    ns = spot.shape[0]
+    na = ns if galvo.shape[0] == 2 else 0
+    off, ang = np.empty((ns, 2)), np.empty((na, 2))
     l1, l2 = lengths[0], lengths[1]
     D11, D12, D22 = D[0], D[1], D[2]
     theta, omega, alpha = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
@@ -230,7 +236,14 @@ def arm_path(S, Sd, Sdd, knot_S, knot_xy, knot_M, lengths, D, elbow):
         tau[r, 0] = (D11 * a1 + cd * a2) + sd * w2 * w2  # eq 12
         tau[r, 1] = (cd * a1 + D22 * a2) - sd * w1 * w1
         tip[r, 0], tip[r, 1] = l1 * c1 + l2 * c2, l1 * s1 + l2 * s2
-    return theta, omega, alpha, tau, tip
+        if ns:  # the micro offset and its mirror angles (micro_offset, galvo_ik)
+            dx, dy = spot[r, 0] - tip[r, 0], spot[r, 1] - tip[r, 1]
+            ox, oy = c2 * dx + s2 * dy, c2 * dy - s2 * dx
+            off[r, 0], off[r, 1] = ox, oy
+            if na:
+                ang[r, 0] = math.degrees(0.5 * math.atan(ox / galvo[0]))
+                ang[r, 1] = math.degrees(0.5 * math.atan(oy / galvo[1]))
+    return theta, omega, alpha, tau, tip, off, ang
 
 
 @kernel

@@ -15,7 +15,7 @@ import numpy as np
 from mmlib.model.dynamics import inverse_dynamics
 from mmlib.model.field_correction import FieldCorrection
 from mmlib.model.kinematics import fk, galvo_ik, ik, micro_offset
-from mmlib.model.params import MacroParams, RobotParams
+from mmlib.model.params import RobotParams
 from mmlib.stages.contour import Contour
 from mmlib.stages.kernels import arm_path, compiled
 from mmlib.stages.planner import PlanResult, path_derivatives
@@ -78,19 +78,37 @@ def micro_times(duration_s: float, robot: RobotParams) -> np.ndarray:
     return np.arange(n + 1) * robot.micro.period_s
 
 
-def _arm(spline: Spline, mp: MacroParams, S, Sd, Sdd) -> tuple[np.ndarray, ...]:
-    """θ, θ̇, θ̈, τ and fk(θ) at S moved at Ṡ, S̈: the compiled kernel, or numpy (MMLIB_JIT=0)."""
+def _arm(
+    spline: Spline, robot: RobotParams, S, Sd, Sdd, spot, correction
+) -> tuple[np.ndarray, ...]:
+    """θ, θ̇, θ̈, τ and fk(θ) at S moved at Ṡ, S̈, and with ``spot`` (else None: the unsplit
+    arm) the micro offset and the mirror angles (through ``correction`` when given): the
+    compiled kernel, or numpy (MMLIB_JIT=0)."""
+    mp, up = robot.macro, robot.micro
     if compiled():  # one pass per row instead of some fifty numpy temporaries of every row
         lengths = np.array([mp.l1_m, mp.l2_m])
         D = np.array([mp.D11_kgm2, mp.D12_kgm2, mp.D22_kgm2])
-        return arm_path(S, Sd, Sdd, spline.S, spline.knots_xy, spline.M, lengths, D, mp.elbow)
-    P, Ps, Pss = spline.derivatives(S)
-    theta = ik(P, mp)
-    f_sp, f_sh = path_derivatives(theta, Ps, Pss, mp)
-    omega = f_sp * Sd[:, None]  # eq 10
-    alpha = f_sp * Sdd[:, None] + f_sh * (Sd**2)[:, None]
-    tau = inverse_dynamics(theta, omega, alpha, mp)  # eq 12
-    return theta, omega, alpha, tau, fk(theta, mp)
+        target = np.zeros((0, 2)) if spot is None else spot
+        galvo = np.array([up.d1_m, up.d2_m]) if correction is None else np.zeros(0)
+        theta, omega, alpha, tau, tip, off, ang = arm_path(
+            S, Sd, Sdd, spline.S, spline.knots_xy, spline.M, lengths, D, mp.elbow, target, galvo
+        )
+    else:
+        P, Ps, Pss = spline.derivatives(S)
+        theta = ik(P, mp)
+        f_sp, f_sh = path_derivatives(theta, Ps, Pss, mp)
+        omega = f_sp * Sd[:, None]  # eq 10
+        alpha = f_sp * Sdd[:, None] + f_sh * (Sd**2)[:, None]
+        tau = inverse_dynamics(theta, omega, alpha, mp)  # eq 12
+        tip = fk(theta, mp)
+        off = micro_offset(spot, theta, mp) if spot is not None else np.zeros((0, 2))
+        ang = np.zeros((0, 2))
+    if spot is None:
+        off = np.zeros_like(tip)
+        ang = galvo_ik(off, up)
+    elif correction is not None or len(ang) == 0:
+        ang = galvo_ik(correction.command(off) if correction is not None else off, up)
+    return theta, omega, alpha, tau, tip, off, ang
 
 
 def plan_trajectory(
@@ -150,18 +168,19 @@ def trajectory_at(
 ) -> Trajectory:
     """The trajectory at times ``t`` with the spot at contour arc length ``s`` and the arm at
     spline parameter S moving at Ṡ, S̈ (``arm``), the laser on throughout (one contour)."""
-    mp, up = robot.macro, robot.micro
+    up = robot.micro
     S, Sd, Sdd = arm
-    theta, omega, alpha, tau, macro = _arm(spline, mp, S, Sd, Sdd)
+    spot = contour.at(s) if split else None
+    corr = correction if split else None
+    theta, omega, alpha, tau, macro, off, theta_m = _arm(spline, robot, S, Sd, Sdd, spot, corr)
     # IK gives angles in (−π, π]: a contour across the base frame's −x axis would make the
     # reference jump by 2π there and the joint servo (eq 24) turn the arm a full circle
     theta = np.unwrap(theta, axis=0)
-    spot = contour.at(s) if split else macro.copy()
-    off = micro_offset(spot, theta, mp) if split else np.zeros_like(macro)
-    cmd = correction.command(off) if correction is not None and split else off
+    if spot is None:
+        spot = macro.copy()
     on = np.ones(len(t))
     extra = (np.asarray(spot_speed, dtype=float), on, power_rel(spot_speed, v_const, on > 0))
-    arrays = (t, s, S, spot, macro, theta, omega, alpha, tau, off, galvo_ik(cmd, up))
+    arrays = (t, s, S, spot, macro, theta, omega, alpha, tau, off, theta_m)
     for a in (*arrays, *extra):
         a.setflags(write=False)
     cid = np.zeros(len(t))
