@@ -7,7 +7,7 @@ parameters and linearises their sampled loop (≈ 0.5 s), one runs the Fig. 4 st
 (tens of seconds, with progress; Cancel or a new Run supersedes it), one computes the stiffness
 limit K_max(T) of the sampled loop (a few seconds, with progress). A failure is a notification; the
 last good result stays on screen.
-Typed values apply at once; a refused one is named once the typing pauses and its input goes back
+Typed numbers apply once the field is quiet; a refused one is named then and its input goes back
 to the value in force (:mod:`mmdesigner.settle`).
 """
 
@@ -50,6 +50,7 @@ from .dualarm_state import (
     run_study,
     wait_until,
 )
+from .numbers import NumberField, is_typed
 from .settle import Settle
 from .worker import JobResult, Progress, Worker
 
@@ -244,13 +245,12 @@ class DualArmTab:
         d = DualArmInputs()
         self.status = gui.add_html(self._status_html(0, "running", True))
         with gui.add_folder("Object and control"):
-            self.i_mass = gui.add_number("Object mass (kg)", d.mass_kg, min=0.01, step=0.5)
-            self.i_k = gui.add_number("Stiffness K (N/m)", d.stiffness_N_m, min=1.0, step=1e4)
-            self.i_T = gui.add_number("Sample period T (ms)", d.period_ms, min=0.1, step=0.5)
-            self.i_v = gui.add_number("Vmax (m/s)", d.vmax_m_s, min=0.001, step=0.005)
-            self.i_err = gui.add_number(
-                "Model error (%)", d.model_error_pct, min=0.0, max=95.0, step=5.0
-            )
+            # typed as text (mmdesigner.numbers): 1.5e5 stays 1.5e5, applied once complete
+            self.i_mass = NumberField(gui, "Object mass (kg)", d.mass_kg)
+            self.i_k = NumberField(gui, "Stiffness K (N/m)", d.stiffness_N_m)
+            self.i_T = NumberField(gui, "Sample period T (ms)", d.period_ms)
+            self.i_v = NumberField(gui, "Vmax (m/s)", d.vmax_m_s)
+            self.i_err = NumberField(gui, "Model error (%)", d.model_error_pct)
             self.i_ctrl = gui.add_dropdown("Control", CONTROLS, initial_value=d.control)
             self.i_fric = gui.add_checkbox("Plant friction", d.friction)
             self.i_rates = gui.add_dropdown(
@@ -395,6 +395,7 @@ class DualArmTab:
                     lambda key=key: self._restore(key),
                     lambda title, body: self.notify(title, body, error=True),
                     skip=lambda: self._closed,
+                    at_pause=is_typed(getattr(self, key)),
                 )
             )
         self.play.on_click(lambda _e: self._playing.set())

@@ -20,11 +20,13 @@ import numpy as np
 import viser
 
 from mmlib.design import Design, DesignError, Params
+from mmlib.io import design_file
 from mmlib.model.params import RobotParams
 from mmlib.pipeline import PipelineResult, run
 from mmlib.stages import knots as mk
 from mmlib.stages.contour import ContourError
 
+from .numbers import is_typed
 from .pacer import Pacer
 from .panels.analyses import AnalysesPanel
 from .panels.contour import MAX_UPLOAD_BYTES, PLACEMENT_FIELDS, ContourPanel, default_design
@@ -33,12 +35,15 @@ from .panels.export import RESULT_STATUSES, ExportPanel
 from .panels.knots import KnotsPanel
 from .panels.params import ParamsPanel
 from .panels.playback import PlaybackPanel
+from .panels.view import ViewPanel
 from .plots import PlotPanel
 from .scene import SceneView
 from .settle import Action, Settle
 from .worker import JobResult, Worker
 
 USER_ERRORS = (ContourError, DesignError, mk.KnotError, ValueError)  # → a notification
+SAVED_KEY = "mmdesigner.design"  # the browser's localStorage key of the design in force
+RESTORE_WAIT_S = 10.0  # how long a new tab waits for the browser's saved design
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,7 @@ class DesignerTab:
     playback_panel: PlaybackPanel
     export_panel: ExportPanel
     correction_panel: CorrectionPanel
+    view_panel: ViewPanel
 
     def __init__(
         self,
@@ -82,6 +88,7 @@ class DesignerTab:
         self.settle = Settle(name=f"mm-settle-{client.client_id}")
         self._shown: Outcome | None = None
         self._closed = False
+        self._restoring = threading.Event()  # set once the browser's saved design was read
         self.state = default_design(robot, Params.defaults(robot))
         self.scene = SceneView(client, robot)
         # scene updates travel after the plots, paced to the browser's frames (see mmdesigner.pacer)
@@ -100,6 +107,8 @@ class DesignerTab:
         self.contour_changed()
         for p in self.panels:
             p.start()
+        # a reload or a reconnect of the same browser brings back its design (see _save)
+        threading.Thread(target=self._restore_saved, daemon=True, name="mm-restore").start()
 
     def _build_gui(self, max_upload_bytes: int) -> None:
         gui = self.client.gui
@@ -109,6 +118,8 @@ class DesignerTab:
             self.contour_panel = ContourPanel(self, max_upload_bytes=max_upload_bytes)
         with gui.add_folder("Knots"):
             self.knots_panel = KnotsPanel(self)
+        with gui.add_folder("3D view", expand_by_default=False):
+            self.view_panel = ViewPanel(self)
         with gui.add_folder("Parameters", expand_by_default=False):
             self.params_panel = ParamsPanel(gui, self.state.params)
         with gui.add_folder("Analyses", expand_by_default=False):
@@ -128,8 +139,9 @@ class DesignerTab:
         plot_panel.dock_right()
         self.plot_panel = plot_panel  # the Dual arm tab adds its plots here (see mmdesigner.main)
         for key in self.params_panel.input_keys:
-            self.params_panel.handle(key).on_update(
-                self.typed(key, lambda key=key: self.on_params(typing=key), undo=True)
+            h = self.params_panel.handle(key)
+            h.on_update(
+                self.typed(key, lambda key=key: self.on_params(typing=key), at_pause=is_typed(h))
             )
 
     @property
@@ -137,6 +149,7 @@ class DesignerTab:
         return (
             self.contour_panel,
             self.knots_panel,
+            self.view_panel,
             self.analyses_panel,
             self.playback_panel,
             self.export_panel,
@@ -163,11 +176,11 @@ class DesignerTab:
 
         return cb
 
-    def typed(self, key: str, apply, restore=None, *, undo: bool = False):
-        """The callback of an input the user types into (see mmdesigner.settle): ``apply()`` uses the
-        value at once or raises; a refused value is named once the input has been quiet for the
-        pause, and ``restore()`` (default: the value in force) goes back into the input.
-        ``undo``: a refused value that ends a burst brings back the design from before it."""
+    def typed(self, key: str, apply, restore=None, *, at_pause: bool = True):
+        """The callback of an input the user types into (see mmdesigner.settle): ``apply()`` uses
+        the value once the input has been quiet for the pause (``at_pause`` False: at once, for
+        a checkbox or a dropdown), or raises; a refused value is named once the input is quiet,
+        and ``restore()`` (default: the value in force) goes back into the input."""
         return self.settle.field(
             key,
             apply,
@@ -175,8 +188,7 @@ class DesignerTab:
             lambda title, body: self.notify(title, body, error=True),
             errors=USER_ERRORS,
             skip=lambda: self.syncing or self._closed,
-            snapshot=(lambda: self.state) if undo else None,
-            revert=(lambda st: self._revert(key, st)) if undo else None,
+            at_pause=at_pause,
         )
 
     @property
@@ -207,7 +219,47 @@ class DesignerTab:
             base = shown.value.res.baseline if shown is not None and shown.value else None
             gen = self.worker.submit(Request(state, self.robot, self._state_gen, base))
         self.status.content = self._status_html(self._shown_gen(), "running", True, "computing…")
+        self._save_soon()
         return gen
+
+    # --- kept in the browser: a reload finds its design ----------------------------------------
+    def _save_soon(self) -> None:
+        """Save the design in force into the browser once changes pause (a drag saves once)."""
+        if self._restoring.is_set():
+            self.settle.typed(SAVED_KEY, lambda: self._save)
+
+    def _save(self) -> None:
+        if self._closed:
+            return
+        with self._lock:
+            text = design_file.to_json(self.state)
+        with contextlib.suppress(Exception):  # a tab closing meanwhile
+            self.client.local_storage.set_item(SAVED_KEY, text)
+            self.client.flush()
+
+    def _restore_saved(self) -> None:
+        """Load the design this browser saved last (its contour, knots and parameters)."""
+        try:
+            text = self.client.local_storage.get_item(SAVED_KEY, timeout=RESTORE_WAIT_S)
+            if text is None or self._closed:
+                return
+            st = design_file.from_json(text.encode(), self.robot)
+        except (RuntimeError, TimeoutError, design_file.DesignFileError, ValueError) as e:
+            if not self._closed and not isinstance(e, RuntimeError | TimeoutError):
+                self.notify("Saved design not restored", str(e), error=True)
+            return
+        finally:
+            self._restoring.set()  # from now on, changes are saved
+        self.design_loaded(st)
+        self.notify(
+            "Design restored",
+            f"{st.contour.name or 'contour'} with {len(st.knots_s or ())} knots, as this browser "
+            "left it (New design under Export starts over)",
+        )
+
+    def new_design(self) -> None:
+        """Start over from the reference contour and the default parameters."""
+        self.design_loaded(default_design(self.robot, Params.defaults(self.robot)), example=True)
 
     def contour_changed(self, *, show_placement: bool = True) -> None:
         """New contour: draw it, auto-place knots on the next run. ``show_placement`` False: the
@@ -217,12 +269,12 @@ class DesignerTab:
         self.set_state(self.state.replace(knots_s=None))
         self.knots_panel.design_changed()
 
-    def design_loaded(self, st: Design) -> None:
+    def design_loaded(self, st: Design, *, example: bool = False) -> None:
         """A design file replaces the whole design (its knots and parameters too)."""
         self.settle.clear()  # nothing typed is left to say
         st = st.replace(correction=self.state.correction)  # the scanner's, not the design file's
         self.state = st
-        self.contour_panel.from_example = False
+        self.contour_panel.from_example = example
         self._params_to_gui()
         self.scene.show_contour(st.contour)
         self.contour_panel.design_changed()
@@ -231,6 +283,11 @@ class DesignerTab:
 
     def check_size(self, name: str, content: bytes) -> None:
         self.contour_panel.check_size(name, content)
+
+    def top_view(self) -> None:
+        """Look at the contour from above, the arm out of the way (after an upload)."""
+        self.contour_panel.frame_contour(top=True)
+        self.view_panel.arm_out_of_the_way()
 
     def apply_speed(self, v_m_s: float | None) -> None:
         """Put a process speed (None: no cap) into its inputs and apply it."""
@@ -250,20 +307,8 @@ class DesignerTab:
         return None if self._shown is None else self._shown.res
 
     # =========================================================================================
-    # typed inputs of the design (placement and parameters): the value in force, a revert
+    # typed inputs of the design (placement and parameters): the value in force
     # =========================================================================================
-    def _revert(self, key: str, st: Any) -> None:
-        """A refused value ended a burst of typing: bring back the design from before it (a
-        valid prefix such as 150 of 1500 may have been applied on the way)."""
-        if st is not self.state:
-            if key in PLACEMENT_FIELDS:
-                self.state = st
-                self.contour_changed()  # contour, placement inputs and knots as they were
-            else:
-                self.set_state(st)
-                self._params_to_gui()
-        self._restore(key)
-
     def _in_force(self, key: str) -> Any:
         """What input ``key`` shows for the design in force."""
         if key in self.params_panel.inputs:
@@ -355,6 +400,7 @@ class DesignerTab:
                 and res.design.params.uses_knots
             ):
                 self.state = self.state.replace(knots_s=res.knots_s)
+                self._save_soon()
                 return True
         return False
 

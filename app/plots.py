@@ -74,6 +74,10 @@ class PlotPanel:
             ),
             title="Spot error (mm, log scale)",
             scales=ERROR_SCALES,
+            # a tick every decade (uPlot's default spacing skipped every other one) and room
+            # above the plot for the top tick's label (it was clipped)
+            axes=(uplot.Axis(), uplot.Axis(space=14, size=60)),
+            padding=(14, 12, 0, 0),
             aspect=1.6,
         )  # fmt: skip
         self._err: tuple | None = None  # (grid, split, unsplit) last shown

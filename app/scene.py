@@ -65,6 +65,26 @@ def error_colors(err_mm: np.ndarray, scale_mm: float) -> np.ndarray:
     return (np.stack([r, g, np.zeros_like(u)], axis=-1) * 230).astype(np.uint8)
 
 
+def error_scale_mm(err_m: np.ndarray) -> float:
+    """The error that is drawn red (mm): the run's largest, at least 0.1 mm."""
+    return max(float(np.max(err_m)) * 1e3, 0.1)
+
+
+def error_legend_html(scale_mm: float) -> str:
+    """The spot path's colour scale: green at 0 through yellow to red at ``scale_mm``."""
+    stops = ", ".join(
+        "rgb({},{},{})".format(*error_colors(np.array(u * scale_mm), scale_mm)) for u in (0, 0.5, 1)
+    )
+    return (
+        '<div id="mm-error-legend" data-scale-mm="{s:.6g}" style="font-size:0.8em;padding:2px 8px">'
+        "Spot path colour: its error"
+        f'<div style="height:10px;border-radius:3px;background:linear-gradient(90deg, {stops})">'
+        '</div><div style="display:flex;justify-content:space-between">'
+        f"<span>0 mm</span><span>{scale_mm / 2:.3g} mm</span><span>{scale_mm:.3g} mm</span>"
+        "</div></div>"
+    ).replace("{s:.6g}", f"{scale_mm:.6g}")
+
+
 class SceneView:
     """Owns the scene nodes of one tab (everything drawn under ``client.scene``)."""
 
@@ -79,6 +99,7 @@ class SceneView:
         self._corners: list[Any] = []
         self._spot_path: Any = None
         self.field_marks: Any = None  # red segments where the micro leaves its field (or None)
+        self.error_scale_mm = 0.1  # the spot path's red end (mm): its colour legend reads it
         self._theta_t: np.ndarray | None = None
         self._theta: np.ndarray | None = None
         self._spot: np.ndarray | None = None
@@ -107,12 +128,12 @@ class SceneView:
         )
         m = arm_meshes(robot)
         flat: dict[str, Any] = {"cast_shadow": False, "receive_shadow": False}
-        sc.add_mesh_trimesh("/arm/base", m["base"], **flat)
+        self.arm_meshes = [sc.add_mesh_trimesh("/arm/base", m["base"], **flat)]
         self.j1 = sc.add_frame("/arm/j1", show_axes=False)
-        sc.add_mesh_trimesh("/arm/j1/rear", m["rear"], **flat)
+        self.arm_meshes.append(sc.add_mesh_trimesh("/arm/j1/rear", m["rear"], **flat))
         self.j2 = sc.add_frame("/arm/j1/j2", position=(robot.macro.l1_m, 0.0, 0.0), show_axes=False)
-        sc.add_mesh_trimesh("/arm/j1/j2/fore", m["fore"], **flat)
-        sc.add_mesh_trimesh("/arm/j1/j2/head", m["head"], **flat)
+        self.arm_meshes.append(sc.add_mesh_trimesh("/arm/j1/j2/fore", m["fore"], **flat))
+        self.arm_meshes.append(sc.add_mesh_trimesh("/arm/j1/j2/head", m["head"], **flat))
         fx, fy = robot.micro.field_half_m
         l2 = robot.macro.l2_m
         sq = np.array([[fx, fy], [-fx, fy], [-fx, -fy], [fx, -fy], [fx, fy]]) + np.array([l2, 0.0])
@@ -124,6 +145,15 @@ class SceneView:
             thickness=2.0,
         )
         self.spot = sc.add_icosphere("/spot", radius=0.004, color=(255, 0, 0), **SPHERE)
+
+    def show_arm(self, on: bool) -> None:
+        """The arm's meshes on or off (the scan field and the spot stay: they are the data)."""
+        with self.client.atomic():
+            for h in self.arm_meshes:
+                h.visible = on
+
+    def show_scan_field(self, on: bool) -> None:
+        self.field.visible = on
 
     def set_field(self, robot: RobotParams) -> None:
         fx, fy = robot.micro.field_half_m
@@ -187,7 +217,8 @@ class SceneView:
         idx = np.unique(np.append(np.arange(0, n, step), n - 1))
         err = sim.err[idx] * 1e3
         seg = _polyline_segments(sim.spot[idx], z=0.001)
-        c = error_colors(0.5 * (err[:-1] + err[1:]), max(float(np.max(sim.err)) * 1e3, 0.1))
+        self.error_scale_mm = error_scale_mm(sim.err)
+        c = error_colors(0.5 * (err[:-1] + err[1:]), self.error_scale_mm)
         colors = np.stack([c, c], axis=1)
         if self._spot_path is None:
             self._spot_path = self.scene.add_line_segments(

@@ -1,14 +1,17 @@
-"""Typed number fields: every keystroke's value applies at once, corrections wait for a pause.
+"""Typed fields: a value applies when it is complete, and what was wrong is said once.
 
-viser's number and vector inputs send the value to the server on every keystroke: typing ``800``
-over ``984`` sends 8, 80 and 800. A field's callback therefore sees values the user is still typing.
-The rule a tab follows with :class:`Settle`:
+viser's inputs send the value to the server on every keystroke: typing ``800`` over ``984`` sends
+8, 80 and 800; typing ``1.5e5`` into a text field sends 1, 1., 1.5, 1.5e and 1.5e5. A field's
+callback therefore sees values the user is still typing. The rule the designer follows with
+:class:`Settle` (``at_pause=True``, every number field, :mod:`mmdesigner.numbers`):
 
-* a valid value is applied at once (the design recomputes; the worker drops stale results);
-* while the user types, nothing is ever written back into the field and nothing is notified;
-* once the field has been quiet for :data:`SETTLE_S`, the outcome of its *last* value speaks: an
-  invalid value is one notification naming the problem and the field goes back to the value in
+* while the user types, nothing is applied, written back into the field or notified;
+* once the field has been quiet for :data:`SETTLE_S`, its *last* value is applied if it can be;
+  if not, one notification names the problem (the range) and the field goes back to the value in
   force; a clamped value is written into the field and said so.
+
+Without ``at_pause`` each keystroke's valid value applies at once and only the refusal waits for
+the pause (a prefix may then be applied on the way: ``snapshot``/``revert`` undo it).
 
 One :class:`Settle` per tab holds one pending action per field (the key is the tab's name for the
 field), runs it on its own daemon thread once the field's deadline has passed, and is closed with
@@ -83,6 +86,7 @@ class Settle:
         title: str = "Cannot use that",
         snapshot: Callable[[], Any] | None = None,
         revert: Callable[[Any], None] | None = None,
+        at_pause: bool = False,
     ) -> Callable[[Any], None]:
         """The ``on_update`` callback of a typed field.
 
@@ -96,7 +100,12 @@ class Settle:
 
         ``snapshot``/``revert``: typing ``1500`` passes through ``150``, which may be valid and
         applied; if ``1500`` is then refused, ``revert(snapshot())`` taken at the burst's first
-        keystroke brings back the design from before the typing instead of leaving it on 150."""
+        keystroke brings back the design from before the typing instead of leaving it on 150.
+
+        ``at_pause``: nothing is applied while the user types; the field's value is applied once
+        it has been quiet for the pause (text fields, :mod:`mmdesigner.numbers`: "1.5e5" passes
+        through "1.5e", and "1" is a valid prefix of it that must never become the design), so
+        no prefix is ever in force and nothing needs reverting."""
         burst: dict[str, Any] = {}  # the snapshot at the burst's first keystroke, its last time
 
         def once_quiet() -> None:
@@ -122,6 +131,9 @@ class Settle:
 
         def cb(event: Any) -> None:
             if getattr(event, "client_id", None) is None or skip():
+                return
+            if at_pause:
+                self.typed(key, lambda: once_quiet)
                 return
             with self._cond:
                 now = self._clock()

@@ -1,10 +1,17 @@
-"""Latency of the designer, measured in the browser: knot change → new plots on screen.
+"""Latency of the designer as a person sees it: a click that changes the design → every chart
+repainted with the new data.
 
-Starts the designer in-process (port 0) and a headless Chromium, types a knot position ten times and
-times, in the page, from the Enter key until the status element shows the new generation and every
-uPlot chart holds new data arrays (read through viser's `__viserTestpoints`). Prints each sample,
-the median (ms) and the load average.
+Starts the designer in-process (port 0) and a headless Chromium (software WebGL), then alternates
+"Add knot" and "Remove knot" (each a new design: a recompute, new plots) and times, in the page,
+from the click event to the moment every uPlot chart has *drawn* new data and the browser has
+painted that frame: a ``draw`` hook on each chart (uPlot calls it after it repaints its canvas)
+records when it drew which data array; the sample ends at the first animation frame after the
+last chart drew the new data (the frame that puts those canvases on the screen). The status line
+(new generation, not busy) is timed beside it. No canvas pixels are read (that would cost time
+itself). Prints each sample, the medians and the load average.
 Run: ``python benchmarks/bench_designer_latency.py [--n 10] [--viewport 1280x800]``.
+(Typed numbers apply once the field has been quiet for mmdesigner.settle.SETTLE_S = 0.8 s on
+purpose; a click applies at once, so it measures the pipeline and the display.)
 """
 
 from __future__ import annotations
@@ -21,37 +28,46 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.browser.harness import chromium, designer, open_tab, status
 
 JS_MEASURE = """
-async ([label, value]) => {
-  // done when the status shows the new generation AND every uPlot chart holds new data arrays
+async (button) => {
   const charts = () => Object.values((window.__viserTestpoints || {}).uplots || {}).map(t => t.chart);
+  const hook = () => {  // once per chart: note each repaint and the data it drew
+    for (const c of charts()) {
+      if (c.__mmHooked) continue;
+      c.__mmHooked = true;
+      c.__mmNew = performance.now();  // a chart made anew drew its data when it was made
+      c.__mmDrawn = c.data[1]; c.__mmDrawnAt = c.__mmNew;
+      c.hooks.draw = c.hooks.draw || [];
+      c.hooks.draw.push(u => { u.__mmDrawn = u.data[1]; u.__mmDrawnAt = performance.now(); });
+    }
+  };
+  hook();
   const old = charts().map(c => c.data[1]);
   const g0 = Number(document.querySelector('#mm-status').dataset.gen);
-  const ready = () => {
+  let tStatus = null;
+  const statusDone = () => {
     const e = document.querySelector('#mm-status');
-    if (!e || Number(e.dataset.gen) <= g0 || e.dataset.busy !== '0') return false;
-    const now = charts().map(c => c.data[1]);
-    return now.length === old.length && now.every((d, i) => d !== old[i]);
+    return e && Number(e.dataset.gen) > g0 && e.dataset.busy === '0';
   };
-  const done = new Promise(resolve => {
-    const obs = new MutationObserver(() => {
-      if (ready()) { obs.disconnect(); clearInterval(iv); resolve(performance.now()); }
-    });
-    // uPlot's setData does not touch the DOM tree the observer sees: check on each task too
-    const iv = setInterval(() => {
-      if (ready()) { obs.disconnect(); clearInterval(iv); resolve(performance.now()); }
-    }, 2);
-    obs.observe(document.body, {subtree: true, childList: true, attributes: true,
-                                characterData: true});
-  });
-  const inp = [...document.querySelectorAll('label')].find(l => l.textContent.trim() === label);
-  const el = document.getElementById(inp.htmlFor);
-  const setter = Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, 'value').set;
-  setter.call(el, String(value));
-  el.dispatchEvent(new Event('input', {bubbles: true}));
+  const drawn = () => {
+    const cs = charts();
+    return cs.length === old.length && cs.every((c, i) => c.data[1] !== old[i]
+      && c.__mmDrawn === c.data[1]);
+  };
+  const btn = [...document.querySelectorAll('button')].find(b => b.textContent.trim() === button);
   const t0 = performance.now();
-  el.dispatchEvent(new KeyboardEvent('keydown', {key: 'Enter', bubbles: true}));
-  const t1 = await done;
-  return t1 - t0;
+  btn.click();
+  const tDrawn = await new Promise(resolve => {
+    const iv = setInterval(() => {
+      hook();
+      if (tStatus === null && statusDone()) tStatus = performance.now();
+      if (tStatus !== null && drawn()) {
+        clearInterval(iv);
+        resolve(Math.max(...charts().map(c => c.__mmDrawnAt)));
+      }
+    }, 2);
+  });
+  const tPaint = await new Promise(r => requestAnimationFrame(() => r(performance.now())));
+  return {status: tStatus - t0, drawn: tDrawn - t0, painted: tPaint - t0};
 }
 """
 
@@ -64,27 +80,27 @@ def main() -> int:
     w, h = (int(v) for v in args.viewport.split("x"))
     with designer() as d, chromium() as b:
         page = open_tab(b, d.port, w, h)
-        inp = page.get_by_label("Knot s (mm)", exact=True)
-        s0 = float(inp.input_value())
-        samples = []
-        loads = []
+        tab = next(iter(d.tabs.values()))
+        painted, statuses, loads = [], [], []
         for k in range(args.n):
-            value = round(s0 + (5.0 if k % 2 == 0 else 0.0) + 0.01 * k, 3)
+            button = "Add knot" if k % 2 == 0 else "Remove knot"
             t_py = time.perf_counter()
-            ms = page.evaluate(JS_MEASURE, ["Knot s (mm)", value])
+            r = page.evaluate(JS_MEASURE, button)
             wall = (time.perf_counter() - t_py) * 1e3
-            samples.append(ms)
+            painted.append(r["painted"])
+            statuses.append(r["status"])
             loads.append(os.getloadavg()[0])
             st = status(page)
             print(
-                f"change {k + 1:2d}: {ms:7.1f} ms in the browser (wall {wall:7.1f} ms), "
-                f"status {st['status']}, max err {st['maxErrMm']} mm"
+                f"{button:11s} {k + 1:2d}: status line {r['status']:7.1f} ms, charts drawn "
+                f"{r['drawn']:7.1f} ms, on screen {r['painted']:7.1f} ms (wall {wall:7.1f} ms), "
+                f"knots {st['nKnots']}, max err {st['maxErrMm']} mm"
             )
             time.sleep(0.3)
-        tab = next(iter(d.tabs.values()))
         print(
-            f"median {statistics.median(samples):.1f} ms over {len(samples)} knot changes "
-            f"(compute of the last: {tab._shown.res.timings_ms['total']:.1f} ms); "
+            f"median {statistics.median(painted):.1f} ms to every chart repainted on screen "
+            f"(status line {statistics.median(statuses):.1f} ms) over {len(painted)} knot "
+            f"changes (compute of the last: {tab._shown.res.timings_ms['total']:.1f} ms); "
             f"1-min load average {min(loads):.2f}–{max(loads):.2f} on {os.cpu_count()} CPUs"
         )
     return 0

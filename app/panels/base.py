@@ -60,11 +60,10 @@ class Tab(Protocol):
         apply: Callable[[], Action | None],
         restore: Action | None = None,
         *,
-        undo: bool = False,
+        at_pause: bool = True,
     ) -> Callable[[Any], None]:
-        """The callback of a typed number field (see :mod:`mmdesigner.settle`); ``undo``: a
-        refused value ending a burst of typing brings back the design from before it (the tab
-        knows how for the placement and parameter inputs)."""
+        """The callback of a typed field (see :mod:`mmdesigner.settle`): ``apply()`` runs once
+        the field is quiet; what it raises is one notification and ``restore()``."""
         ...
 
     def sync(self) -> AbstractContextManager[None]:
@@ -84,12 +83,20 @@ class Tab(Protocol):
         """``state`` holds a new contour: show it and compute it with automatic knots."""
         ...
 
-    def design_loaded(self, st: Design) -> None:
-        """A design file replaces the whole design."""
+    def design_loaded(self, st: Design, *, example: bool = False) -> None:
+        """A design file replaces the whole design (``example``: it is the reference one)."""
+        ...
+
+    def new_design(self) -> None:
+        """Start over from the reference contour and the default parameters."""
         ...
 
     def apply_speed(self, v_m_s: float | None) -> None:
         """Make ``v_m_s`` the process speed (None: no cap) in the parameters and apply it."""
+        ...
+
+    def top_view(self) -> None:
+        """Look at the contour from above with the arm out of the way."""
         ...
 
     def check_size(self, name: str, content: bytes) -> None:

@@ -5,24 +5,29 @@ from __future__ import annotations
 
 import contextlib
 import html
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import viser
 
-from mmlib.design import Design, Placement, Source
+from mmlib.design import PLACEMENT, Design, Placement, Source
 from mmlib.io import contour_io
 from mmlib.model.params import RobotParams
 from mmlib.resources import CONTOURS_DIR, REFERENCE_CONTOUR
 from mmlib.stages.contour import Contour, ContourError
-from mmlib.stages.workspace import geometry_problem
+from mmlib.stages.workspace import fitting_scale, geometry_problem, proposed_scale
 
+from ..numbers import NumberField, PairField
 from .base import Panel, Tab
 
 MAX_UPLOAD_BYTES = 20_000_000
 DEFAULT_CONTOUR = REFERENCE_CONTOUR
-PLACEMENT_FIELDS = ("pl_offset", "pl_rot", "pl_scale")
+PLACEMENT_FIELDS = ("pl_auto", "pl_offset", "pl_rot", "pl_scale")
+UPLOAD_TYPES = ".csv,.svg,.dxf,text/csv,image/svg+xml"  # what the file dialog offers
+NO_EXAMPLE = "(choose an example)"  # the dropdown's entry while the contour is not an example
+AUTO_OFFSET_LABEL = "Offset: middle of the reach"
 
 
 def example_files() -> list[Path]:
@@ -65,6 +70,24 @@ def check_geometry(contour: Contour, robot: RobotParams) -> None:
         raise ContourError(f"{bad[0]}: {bad[1]}")
 
 
+def reach_problem(contour: Contour, pl: Placement, robot: RobotParams) -> str | None:
+    """Why a placed drawing cannot be worked, with the scale that would fit when one does
+    (None: it can be worked)."""
+    bad = geometry_problem(contour, robot)
+    if bad is None:
+        return None
+    msg = f"{bad[0]}: {bad[1]}"
+    if bad[0] != "unreachable" or pl.offset_m is None:
+        return msg
+    k = fitting_scale(contour, pl.offset_m, robot)
+    if k is None or k >= 1.0:
+        return msg
+    return msg + (
+        f" — scale {proposed_scale(pl.scale * k):g} fits: press Fit into reach (or set Scale "
+        "under Placement) and upload it again"
+    )
+
+
 def default_design(robot: RobotParams, params: Any) -> Design:
     """The design a new tab opens with: the reference contour."""
     data = DEFAULT_CONTOUR.read_bytes()
@@ -85,18 +108,38 @@ class ContourPanel(Panel):
         self.example = gui.add_dropdown("Example", names, initial_value=DEFAULT_CONTOUR.name)
         self.contour_info = gui.add_markdown(contour_label(tab.state, True))
         self.view_btns = gui.add_button_group(
-            "View", ("Frame contour", "Whole cell"), hint="point the 3D camera"
+            "View", ("Frame contour", "Top view", "Whole cell"), hint="point the 3D camera"
         )
         self.upload = gui.add_upload_button(
             "Upload contour",
             icon=viser.Icon.UPLOAD,
+            mime_type=UPLOAD_TYPES,
             hint="CSV (base frame), SVG or DXF (placed)",
         )
+        # shown before any upload: a drawing is placed as these say when it is loaded
         with gui.add_folder("Placement (SVG/DXF)", expand_by_default=False) as self.pl_folder:
-            self.pl_offset = gui.add_vector2("Offset (mm)", (900.0, 0.0), step=1.0)
-            self.pl_rot = gui.add_number("Rotation (deg)", 0.0, step=1.0)
-            self.pl_scale = gui.add_number("Scale", 1.0, step=0.01)
-        self.pl_folder.visible = False
+            self.pl_auto = gui.add_checkbox(
+                AUTO_OFFSET_LABEL,
+                True,
+                hint="the drawing's centre goes where the whole of it fits in the reach "
+                "(untick to type the offset)",
+            )
+            self.pl_offset = PairField(
+                gui, "Offset (mm)", (900.0, 0.0), names=("x", "y"), hint=PLACEMENT["offset_m"].help
+            )
+            self.pl_offset.disabled = True
+            self.pl_rot = NumberField(
+                gui, "Rotation (deg)", 0.0, hint=PLACEMENT["rotation_deg"].help
+            )
+            self.pl_scale = NumberField(gui, "Scale", 1.0, hint=PLACEMENT["scale"].help)
+            self.pl_fit = gui.add_button(
+                "Fit into reach",
+                hint="the largest scale (up to the one set) at which the drawing — the one shown "
+                "or the last one refused — fits in the arm's reach; applied at once",
+            )
+        self.auto_in_force = True  # the offset of the placement in force was automatic
+        self.next_placement = Placement()  # the placement the next drawing is loaded with
+        self.refused: tuple[str, bytes] | None = None  # the last drawing refused (Fit into reach)
         with gui.add_folder("Draw", expand_by_default=False):
             self.draw_mode = gui.add_checkbox("Draw mode (click the plane)", False)
             self.draw_undo = gui.add_button("Undo point")
@@ -111,8 +154,11 @@ class ContourPanel(Panel):
         self.upload.on_upload(tab.guard(self._on_upload))
         for key in PLACEMENT_FIELDS:
             getattr(self, key).on_update(
-                tab.typed(key, lambda key=key: self.on_placement(typing=key), undo=True)
+                tab.typed(
+                    key, lambda key=key: self.on_placement(typing=key), at_pause=key != "pl_auto"
+                )
             )
+        self.pl_fit.on_click(tab.guard(lambda _e: self.fit_into_reach()))
         self.draw_mode.on_update(tab.guard(self._on_draw_mode))
         self.draw_undo.on_click(tab.guard(lambda _e: self._draw_edit("undo")))
         self.draw_open.on_click(tab.guard(lambda _e: self._draw_edit("open")))
@@ -125,48 +171,84 @@ class ContourPanel(Panel):
         )
 
     # --- the placement inputs ------------------------------------------------------------------
+    def _placement_shown(self) -> Placement:
+        """The placement the inputs show: the drawing's in force, else the next upload's."""
+        pl = self.tab.state.placement
+        if self.tab.state.source.placeable and pl is not None:
+            return pl
+        return self.next_placement
+
     def placement_in_force(self, key: str) -> Any:
         """What placement input ``key`` shows for the design in force."""
-        pl = self.tab.state.placement
-        if pl is not None and pl.offset_m is not None:
-            offset_mm = tuple(round(v * 1e3, 9) for v in pl.offset_m)
-            return {"pl_offset": offset_mm, "pl_rot": pl.rotation_deg, "pl_scale": pl.scale}[key]
-        return getattr(self, key).value
+        if key == "pl_auto":
+            return self.auto_in_force
+        pl = self._placement_shown()
+        if key == "pl_offset":
+            if pl.offset_m is None:  # automatic and nothing placed yet: what the box holds
+                try:
+                    return self.pl_offset.value
+                except ValueError:
+                    return (900.0, 0.0)
+            return tuple(round(v * 1e3, 9) for v in pl.offset_m)
+        return {"pl_rot": pl.rotation_deg, "pl_scale": pl.scale}[key]
+
+    def placement_typed(self, typing: str | None = None) -> Placement:
+        """The placement the inputs hold (DesignError or ValueError naming a bad one)."""
+        tab = self.tab
+        auto = bool(tab.input_value("pl_auto", typing))
+        offset = None
+        if not auto:
+            x_mm, y_mm = tab.input_value("pl_offset", typing)
+            offset = (float(x_mm) * 1e-3, float(y_mm) * 1e-3)
+        return Placement(
+            offset,
+            float(tab.input_value("pl_rot", typing)),
+            float(tab.input_value("pl_scale", typing)),
+        )
 
     def design_changed(self, *, show_placement: bool = True) -> None:
         """Show the contour in force (its label, the placement inputs of a drawing)."""
         st = self.tab.state
         with self.tab.sync():
             self.contour_info.content = contour_label(st, self.from_example)
-            self.pl_folder.visible = st.source.placeable
-            if show_placement and st.placement is not None and st.placement.offset_m is not None:
+            if not self.from_example and self.example.value != NO_EXAMPLE:
+                # so that any example, the one named before too, can be picked again
+                self.example.options = [NO_EXAMPLE, *(p.name for p in example_files())]
+                self.example.value = NO_EXAMPLE
+            if show_placement and st.source.placeable and st.placement is not None:
                 self.tab.settle.cancel(*PLACEMENT_FIELDS)
                 for key in PLACEMENT_FIELDS:
                     getattr(self, key).value = self.placement_in_force(key)
+            self.pl_offset.disabled = bool(self.pl_auto.value)
 
     def on_placement(self, typing: str | None = None) -> None:
         """The placement inputs' values (``typing``: the one typed into) → a placed contour, or
         ContourError naming why it cannot be used (the design in force stays)."""
         tab = self.tab
         st = tab.state
-        if not st.source.placeable:
+        typed = self.placement_typed(typing)
+        with tab.sync():
+            self.pl_offset.disabled = typed.offset_m is None
+        if not st.source.placeable:  # kept for the next drawing
+            self.next_placement = typed
+            self.auto_in_force = typed.offset_m is None
             return
-        x_mm, y_mm = tab.input_value("pl_offset", typing)
-        pl = Placement(
-            (float(x_mm) * 1e-3, float(y_mm) * 1e-3),
-            float(tab.input_value("pl_rot", typing)),
-            float(tab.input_value("pl_scale", typing)),
-        )
-        contour, pl, _, _ = load_source(st.source.data, st.source.filename, pl, tab.robot)
-        check_geometry(contour, tab.robot)
+        contour, pl, _, _ = load_source(st.source.data, st.source.filename, typed, tab.robot)
+        bad = reach_problem(contour, pl, tab.robot)
+        if bad is not None:
+            raise ContourError(bad)
+        self.next_placement = typed
+        self.auto_in_force = typed.offset_m is None
         if pl == st.placement and np.array_equal(contour.points, st.contour.points):
             return  # (e.g. typed back to the value in force)
         tab.state = st.replace(contour=contour, knots_s=None, placement=pl)
-        tab.contour_changed(show_placement=False)
+        tab.contour_changed(show_placement=typed.offset_m is None)
 
     # --- example and upload --------------------------------------------------------------------
     def _on_example(self, _e: Any) -> None:
         tab = self.tab
+        if self.example.value == NO_EXAMPLE:
+            return
         path = CONTOURS_DIR / self.example.value
         data = path.read_bytes()
         contour, pl, ext, _ = load_source(data, path.name, None, tab.robot)
@@ -176,20 +258,71 @@ class ContourPanel(Panel):
         tab.contour_changed()
 
     def _on_upload(self, _e: Any) -> None:
-        tab = self.tab
         f = self.upload.value
         self.check_size(f.name, f.content)
-        contour, pl, ext, notes = load_source(f.content, f.name, None, tab.robot)
-        check_geometry(contour, tab.robot)
-        src = Source(ext, f.name, f.content if ext != "csv" else b"")
+        self.load_file(f.name, f.content)
+
+    def load_file(self, name: str, content: bytes) -> None:
+        """An uploaded file becomes the contour (a drawing placed as the inputs say), or the
+        error naming why not (the design in force stays; a drawing out of reach is kept for
+        Fit into reach and the message proposes the scale that fits)."""
+        tab = self.tab
+        ext = Path(name).suffix.lower().lstrip(".")
+        drawing = ext in ("svg", "dxf")
+        typed = self.placement_typed() if drawing else None
+        contour, pl, ext, notes = load_source(content, name, typed, tab.robot)
+        if drawing and pl is not None:
+            bad = reach_problem(contour, pl, tab.robot)
+            if bad is not None:
+                self.refused = (name, content)
+                raise ContourError(f"{name}: {bad}")
+            assert typed is not None
+            self.next_placement, self.auto_in_force = typed, typed.offset_m is None
+        else:
+            check_geometry(contour, tab.robot)
+        self.refused = None
+        src = Source(ext, name, content if ext != "csv" else b"")
         self.from_example = False
         tab.state = tab.state.replace(contour=contour, knots_s=None, source=src, placement=pl)
         tab.contour_changed()
-        self.frame_contour()  # an upload may be a few mm across: show it
+        tab.top_view()  # an upload may be a few mm across, under the arm: show it from above
         msg = f"{len(contour.points)} points, {contour.length * 1e3:.1f} mm"
         if notes:
             msg += " — " + "; ".join(notes)
-        tab.notify(f"Loaded {f.name}", msg)
+        tab.notify(f"Loaded {name}", msg)
+
+    def fit_into_reach(self) -> None:
+        """Scale the drawing shown (or the last one refused) down until it fits in the reach:
+        the scale is written into Scale and applied."""
+        tab = self.tab
+        st = tab.state
+        if self.refused is not None:
+            name, data = self.refused
+        elif st.source.placeable:
+            name, data = st.source.filename, st.source.data
+        else:
+            raise ContourError("Fit into reach places a drawing: upload an SVG or DXF first")
+        typed = self.placement_typed()
+        contour, pl, _, _ = load_source(data, name, typed, tab.robot)
+        assert pl is not None and pl.offset_m is not None
+        k = fitting_scale(contour, pl.offset_m, tab.robot)
+        if k is None:
+            raise ContourError(
+                f"{name}: no scale fits: its centre ({pl.offset_m[0] * 1e3:.1f}, "
+                f"{pl.offset_m[1] * 1e3:.1f}) mm cannot be worked; move it (Offset) instead"
+            )
+        if k >= 1.0 and self.refused is None:
+            tab.notify("Fit into reach", f"{name} fits at scale {pl.scale:g} already")
+            return
+        scale = proposed_scale(pl.scale * k)
+        with tab.sync():
+            self.pl_scale.value = scale
+        tab.settle.cancel("pl_scale")
+        if self.refused is not None:
+            self.load_file(name, data)
+        else:
+            self.on_placement()
+        tab.notify("Fit into reach", f"{name}: scale {scale:g} (it fits in the arm's reach)")
 
     def check_size(self, name: str, content: bytes) -> None:
         if len(content) > self.max_upload_bytes:
@@ -199,20 +332,31 @@ class ContourPanel(Panel):
             )
 
     # --- the camera ----------------------------------------------------------------------------
+    def _view(self, which: str) -> None:
+        if which == "Frame contour":
+            self.frame_contour()
+        elif which == "Top view":
+            self.tab.top_view()
+        else:
+            self.frame_cell()
+
     def frame_cell(self) -> None:
         """The start view: base, arm and the reference contour's region, from the front."""
         cam = self.tab.client.camera
         cam.position, cam.look_at = (0.9, -0.9, 1.3), (0.9, -0.05, 0.0)
         cam.up_direction = (0.0, 0.0, 1.0)
 
-    def frame_contour(self) -> None:
-        """Look at the contour's bounding box from the start view's direction, at a distance that
-        fits it in a 60° field of view with some arm around it."""
+    def frame_contour(self, *, top: bool = False) -> None:
+        """Look at the contour's bounding box from the start view's direction (``top``: from
+        above, tilted 3° so that +y stays up on the screen), at a distance that fits it in a 60°
+        field of view with some arm around it."""
         pts = self.tab.state.contour.points
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         c = 0.5 * (lo + hi)
         d = max(1.6 * float(np.hypot(*(hi - lo))), 0.25)  # m from the look-at point
         u = np.array([0.0, -0.85, 1.3]) / np.hypot(0.85, 1.3)  # the start view's direction
+        if top:
+            u = np.array([0.0, -math.sin(math.radians(3.0)), math.cos(math.radians(3.0))])
         cam = self.tab.client.camera  # position first: viser's position setter shifts look_at
         cam.position = (float(c[0] + d * u[0]), float(c[1] + d * u[1]), float(d * u[2]))
         cam.look_at = (float(c[0]), float(c[1]), 0.0)

@@ -26,10 +26,24 @@ class ExportPanel(Panel):
         gui = tab.client.gui
         self.export_traj = gui.add_button("Export trajectory CSV", icon=viser.Icon.DOWNLOAD)
         self.export_sim = gui.add_button("Export simulation CSV", icon=viser.Icon.DOWNLOAD)
+        self.elbow = gui.add_checkbox(
+            "Elbow joint angle columns",
+            False,
+            hint="append q_elbow_rad = θM2 − θM1 (and its rate): theta_M2_rad is the forearm's "
+            "absolute angle, not the elbow joint angle a controller reads (mmlib run "
+            "--elbow-columns)",
+        )
         self.save = gui.add_button("Save design", icon=viser.Icon.DEVICE_FLOPPY)
         self.load = gui.add_upload_button(
             "Load design", icon=viser.Icon.FOLDER_OPEN, mime_type="application/json"
         )
+        self.new = gui.add_button(
+            "New design",
+            icon=viser.Icon.FILE,
+            hint="start over from the reference contour and the default parameters (the design "
+            "this browser keeps across reloads is replaced)",
+        )
+        self.new.on_click(tab.guard(lambda _e: tab.new_design()))
         self.export_traj.on_click(tab.guard(lambda _e: self.export("trajectory")))
         self.export_sim.on_click(tab.guard(lambda _e: self.export("simulation")))
         self.save.on_click(tab.guard(self._on_save))
@@ -47,14 +61,12 @@ class ExportPanel(Panel):
                 "the newest change has no result; the export is the design shown.",
             )
         assert res.traj is not None and res.sim is not None  # shown results are simulated
+        elbow = bool(self.elbow.value)
         if what == "trajectory":
-            tab.client.send_file_download(
-                "trajectory.csv", trajectory_csv(res.traj).encode(), save_immediately=True
-            )
+            text = trajectory_csv(res.traj, elbow=elbow)
         else:
-            tab.client.send_file_download(
-                "simulation.csv", simulation_csv(res.sim).encode(), save_immediately=True
-            )
+            text = simulation_csv(res.sim, elbow=elbow)
+        tab.client.send_file_download(f"{what}.csv", text.encode(), save_immediately=True)
 
     def _on_save(self, _e: Any) -> None:
         tab = self.tab

@@ -12,6 +12,7 @@ import numpy as np
 
 from mmlib.stages import knots as mk
 
+from ..numbers import NumberField
 from ..scene import SPHERE
 from ..settle import Action
 from .base import Panel, Tab
@@ -20,6 +21,13 @@ from .base import Panel, Tab
 def mm_text(s_m: float) -> str:
     """An arc length for the user: in mm, to the 0.1 mm the knot input shows."""
     return f"{s_m * 1e3:.1f} mm"
+
+
+def handle_sizes(points: np.ndarray) -> tuple[float, float]:
+    """(gizmo scale, knot dot radius) in m for a contour: sized to the part (a quarter and 2 % of
+    its bounding box's diagonal), at most the reference contour's 60 mm and 7 mm."""
+    diag = float(np.hypot(*(points.max(axis=0) - points.min(axis=0))))
+    return float(np.clip(0.25 * diag, 0.005, 0.06)), float(np.clip(0.02 * diag, 0.0008, 0.007))
 
 
 class KnotsPanel(Panel):
@@ -34,12 +42,18 @@ class KnotsPanel(Panel):
         self._drag_last = 0.0
         gui = tab.client.gui
         self.knot_sel = gui.add_dropdown("Knot", ["1"], initial_value="1")
-        self.knot_s = gui.add_number("Knot s (mm)", 0.0, step=0.1)
+        self.knot_s = NumberField(gui, "Knot s (mm)", 0.0, hint="the knot's arc length along P")
         self.knot_add = gui.add_button("Add knot")
         self.knot_remove = gui.add_button("Remove knot")
         self.knot_auto = gui.add_button("Auto-place knots")
+        self.show_handles = gui.add_checkbox(
+            "Show knot handles",
+            True,
+            hint="the drag handles in the 3D view (the knots' dots stay)",
+        )
         self.knot_note = gui.add_markdown("")
         self.knot_note.visible = False
+        self.show_handles.on_update(tab.guard(lambda _e: self._handles_visible()))
         self.knot_sel.on_update(tab.guard(lambda _e: self.sync_input()))
         self.knot_s.on_update(tab.typed("knot_s", self._on_typed, self.sync_input))
         self.knot_add.on_click(tab.guard(self._on_add))
@@ -160,6 +174,12 @@ class KnotsPanel(Panel):
                 )
 
     # --- the 3D handles ------------------------------------------------------------------------
+    def _handles_visible(self) -> None:
+        on = bool(self.show_handles.value)
+        with self.tab.client.atomic():
+            for h in self.knot_handles:
+                h.visible = on
+
     def _show_mode(self) -> bool:
         """Knot editing on (spline split) or off with a note and the result's knots read-only
         (optimized / lowpass place their own knots). Returns True when the knots are editable."""
@@ -212,12 +232,13 @@ class KnotsPanel(Panel):
             self.knot_sel.value = str(min(sel, len(ks) - 1) + 1)
         self.sync_input()
         pts = tab.state.contour.at(np.asarray(ks))
+        gizmo, dot_r = handle_sizes(tab.state.contour.points)
         with tab.client.atomic():
             for i, (x, y) in enumerate(pts):
                 interior = 0 < i < len(ks) - 1
                 dot = sc.add_icosphere(
                     f"/knots/dot{i}",
-                    radius=0.007 if interior else 0.009,
+                    radius=dot_r if interior else 1.3 * dot_r,
                     color=(20, 160, 60) if interior else (120, 120, 120),
                     position=(float(x), float(y), 0.0),
                     **SPHERE,
@@ -227,7 +248,8 @@ class KnotsPanel(Panel):
                     continue
                 h = sc.add_transform_controls(
                     f"/knots/k{i}",
-                    scale=0.06,
+                    scale=gizmo,
+                    visible=bool(self.show_handles.value),
                     active_axes=(True, True, False),
                     disable_rotations=True,
                     disable_sliders=False,

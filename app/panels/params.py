@@ -13,6 +13,8 @@ from typing import Any
 
 from mmlib.design import PARAMS, SPECS, Params, Spec
 
+from ..numbers import NumberField, PairField
+
 GROUPS = (
     ("process", "Process"),
     ("split", "Split"),
@@ -75,19 +77,19 @@ class ParamsPanel:
                 spec.label, spec.choices, initial_value=value.value, hint=hint
             )
         elif spec.kind is tuple:
-            self.inputs[spec.name] = gui.add_vector2(
-                spec.label, shown(spec, value), step=spec.step or 1.0, hint=hint
-            )
+            self.inputs[spec.name] = PairField(gui, spec.label, shown(spec, value), hint=hint)
         else:
-            start = spec.typical if spec.typical is not None else spec.default
-            box = shown(spec, value) if value is not None else shown(spec, start)
-            self.inputs[spec.name] = gui.add_number(
-                spec.label, box, step=spec.step or 0.01, hint=hint
-            )
+            box = shown(spec, value) if value is not None else self._start(spec)
+            self.inputs[spec.name] = NumberField(gui, spec.label, box, hint=hint)
             if spec.none is not None:
                 self.inputs[none_key(spec.name)] = gui.add_checkbox(
                     none_label(spec), value is None, hint=hint
                 )
+
+    @staticmethod
+    def _start(spec: Spec) -> float:
+        """The number in the box of an unset parameter (where a person starts)."""
+        return shown(spec, spec.typical if spec.typical is not None else spec.default)
 
     @property
     def input_keys(self) -> tuple[str, ...]:
@@ -107,7 +109,12 @@ class ParamsPanel:
         v = getattr(params, spec.name)
         if key.endswith(NONE_SUFFIX):
             return v is None
-        return shown(spec, v, self.inputs[key].value)
+        if v is None:  # the number left in the box (a start value when it holds none)
+            try:
+                return self.inputs[key].value
+            except ValueError:
+                return self._start(spec)
+        return shown(spec, v)
 
     def read(self, name: str, value_of) -> Any:
         """The stored value of parameter ``name`` from its inputs (``value_of(key)``: what to use

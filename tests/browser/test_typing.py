@@ -1,10 +1,10 @@
 """Typing into number fields key by key in headless Chromium (viser sends every keystroke).
 
 The page selects a field's value and types a new one with ``page.keyboard.type(text, delay=120)``:
-each partial number reaches the server. Valid ones apply at once; nothing is written back into the
-field nor notified while the user types; once the field has been quiet for mmdesigner.settle.SETTLE_S a
-refused value is one notification and the value in force goes back into the field, a clamped one
-is written and said so. A page-side log records every value the field showed meanwhile.
+each partial text reaches the server. Nothing is applied, written back into the field or notified
+while the user types; once the field has been quiet for mmdesigner.settle.SETTLE_S its value is
+applied, or refused with one notification and the value in force back in the field, or clamped
+and said so. A page-side log records every value the field showed meanwhile.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mmdesigner.panels.contour import AUTO_OFFSET_LABEL
 from mmdesigner.settle import SETTLE_S
 
 from .harness import choose, idle, only_tab, status, wait_result, wait_until
@@ -22,6 +23,7 @@ pytestmark = pytest.mark.browser
 ROOT = Path(__file__).resolve().parents[2]
 STAR_SVG = (ROOT / "assets" / "contours" / "star.svg").read_bytes()
 KEY_DELAY_MS = 120
+OFFSET_X = "Offset (mm) · x"
 
 # every value the input showed, polled every 2 ms (a value written by the server shows here too)
 JS_LOG_VALUES = """el => {
@@ -109,8 +111,8 @@ def assert_typed_as(page, inp, old: str, text: str) -> None:
 
 
 def test_knot_s_typed_key_by_key(server, page, notes):
-    """Knot 4 (s = 180.7 mm, between knots at ~120 and ~241 mm) typed to 150: '1' and '15' are
-    kept next to knot 3 and applied, '150' is applied; the field shows 150 throughout."""
+    """Knot 4 (s = 180.7 mm, between knots at ~120 and ~241 mm) typed to 150: '1' and '15' (next
+    to knot 3) are never applied, '150' is once the field is quiet; the field shows 150 throughout."""
     tab = only_tab(server)
     idle(tab)
     choose(page, "Knot", "4")
@@ -235,11 +237,13 @@ def test_offset_typed_key_by_key(server, page, notes):
     assert float(up["lengthM"]) == pytest.approx(length0, abs=1e-6)
     assert pl0.offset_m[0] == pytest.approx(0.98419, abs=1e-5)
     page.get_by_text("Placement (SVG/DXF)", exact=True).first.click()
-    inp = page.get_by_label("Offset (mm)", exact=True)  # the x of the pair
+    page.get_by_text(AUTO_OFFSET_LABEL, exact=True).click()  # the offset typed, not automatic
+    wait_until(lambda: not tab.contour_panel.pl_offset.disabled, 10, "the offset editable")
+    inp = page.get_by_label(OFFSET_X, exact=True)
     inp.wait_for(state="visible")
     old = inp.input_value()
-    assert old == "984"
-    type_over(page, "Offset (mm)", "800")
+    assert float(old) == pytest.approx(984.19, abs=0.01), old
+    type_over(page, OFFSET_X, "800")
     settled(tab, tab.contour_panel.pl_offset, "800")
     st = final_result(page, tab, up)
     assert_typed_as(page, inp, old, "800")
@@ -262,8 +266,8 @@ def test_offset_refused_while_typed_slowly_is_one_notification_and_the_field_res
     tab = only_tab(server)
     idle(tab)
     state, shown, st = tab.state, tab._shown, status(page)
-    inp = page.get_by_label("Offset (mm)", exact=True)
-    type_over(page, "Offset (mm)", "80")
+    inp = page.get_by_label(OFFSET_X, exact=True)
+    type_over(page, OFFSET_X, "80")
     assert inp.input_value() == "80" and notes == []  # (still within the pause)
     settled(tab, tab.contour_panel.pl_offset, "80")
     wait_until(lambda: inp.input_value() == "800", 10, "the offset in force back in the field")

@@ -1,0 +1,83 @@
+"""The design survives a reload of the same browser (issue 12 item 7): an uploaded drawing with a
+moved knot and a changed parameter comes back after page.reload(); New design starts over."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mmdesigner.gui import SAVED_KEY
+
+from mmlib.io import design_file
+
+from .harness import idle, only_tab, wait_result, wait_until
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parents[2]
+STAR_SVG = (ROOT / "assets" / "contours" / "star.svg").read_bytes()
+
+
+def saved_in_browser(tab) -> None:
+    """Wait until the browser holds the tab's design (read back from its localStorage)."""
+    wait_until(
+        lambda: (
+            tab.client.local_storage.get_item(SAVED_KEY, timeout=10)
+            == design_file.to_json(tab.state)
+        ),
+        30,
+        "the design saved in the browser",
+    )
+
+
+def new_tab(server, old_id: int):
+    wait_until(
+        lambda: len(server.tabs) == 1 and next(iter(server.tabs)) != old_id, 60, "the new tab"
+    )
+    return only_tab(server)
+
+
+def test_reload_mid_edit_keeps_contour_knots_and_parameters(server, page):
+    tab = only_tab(server)
+    idle(tab)
+    g0 = tab.worker.generation
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "star.svg", "mimeType": "image/svg+xml", "buffer": STAR_SVG}]
+    )
+    wait_until(lambda: tab.worker.generation > g0 and tab.state.knots_s is not None, 60, "knots")
+    idle(tab)
+    ks = list(tab.state.knots_s)
+    s_new = 0.5 * (ks[1] + ks[2])
+    tab.knots_panel.move_knot(1, s_new)  # (as a drag does)
+    idle(tab)
+    saved_in_browser(tab)
+    before = tab.state
+    old_id = tab.client.client_id
+    page.reload()  # mid-edit: the knot moved, nothing saved to a file
+    tab2 = new_tab(server, old_id)
+    wait_until(lambda: tab2.state.source.filename == "star.svg", 60, "the design restored")
+    wait_result(page, 0)
+    idle(tab2)
+    after = tab2.state
+    assert after.source.kind == "svg" and after.placement == before.placement
+    np.testing.assert_array_equal(after.contour.points, before.contour.points)
+    assert after.knots_s == before.knots_s and after.knots_s[1] == pytest.approx(s_new)
+    assert after.params == before.params
+    page.get_by_text("Design restored", exact=False).first.wait_for(state="visible")
+    assert "star.svg" in tab2.contour_panel.contour_info.content
+    # New design: the reference example again, and a reload keeps that
+    page.get_by_text("Export", exact=True).first.click()
+    g = tab2.worker.generation
+    page.get_by_role("button", name="New design").click()
+    wait_until(lambda: tab2.worker.generation > g and tab2.state.source.kind == "asset", 30, "new")
+    idle(tab2)
+    wait_until(lambda: tab2.state.knots_s is not None, 30, "the reference's knots")
+    idle(tab2)
+    saved_in_browser(tab2)
+    page.reload()
+    tab3 = new_tab(server, tab2.client.client_id)
+    wait_result(page, 0)
+    idle(tab3)
+    wait_until(lambda: not tab3.settle.pending(), 10, "settled")
+    assert tab3.state.source.kind == "asset" and tab3.state.source.filename != "star.svg"

@@ -1,0 +1,286 @@
+"""Every number field of the designer typed key by key in headless Chromium: "1.5e5", "2.5e-1",
+"-3", "1e9", "abc", and "1.5e5" pasted (issue 12: typed numbers apply values nobody typed).
+
+The fields are text inputs (mmdesigner.numbers), so the page keeps what was typed; the value applies
+once the field has been quiet for the pause (mmdesigner.settle), never a prefix on the way. For
+each field and text the test records every design the tab submits: none while typing, then
+either exactly the typed value (when the core accepts it — the core's own validator is the oracle)
+with the field showing what was typed and nothing said, or nothing at all, one notification naming
+the field and the value in force back in the field. The fields are found from the tab, so a new
+parameter in the schema is tested without a line here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+from mmdesigner.dualarm_tab import INPUT_FIELDS
+from mmdesigner.numbers import NumberField, PairField, parse_number
+from mmdesigner.panels.contour import AUTO_OFFSET_LABEL
+
+from mmlib.design import DesignError
+
+from .harness import choose, idle, only_tab, wait_until
+
+pytestmark = pytest.mark.browser
+
+TEXTS = ("1.5e5", "2.5e-1", "-3", "1e9", "abc")
+PASTED = "1.5e5"
+KEY_DELAY_MS = 60
+
+
+class Recorder:
+    """Notifications and submitted designs of one tab (server side), from ``start()`` on."""
+
+    def __init__(self, tab, submit_attr: str, owner) -> None:
+        self.tab, self.notes, self.submitted = tab, [], []
+        self._owner, self._attr = owner, submit_attr
+        real_notify, real_submit = tab.notify, getattr(owner, submit_attr)
+
+        def notify(title, body, *, error=False):
+            self.notes.append((title, body, error))
+            real_notify(title, body, error=error)
+
+        def submit(x, *a, **k):
+            self.submitted.append(x)
+            return real_submit(x, *a, **k)
+
+        tab.notify = notify
+        setattr(owner, submit_attr, submit)
+
+    def start(self) -> None:
+        self.notes.clear()
+        self.submitted.clear()
+
+    def close(self) -> None:
+        del self.tab.notify
+        delattr(self._owner, self._attr)
+
+
+def number_fields(tab) -> list[tuple[str, NumberField, int | None]]:
+    """(settle key, text field, index in its pair) of every enabled number field of the tab."""
+    out = []
+    for key in tab.params_panel.input_keys:
+        h = tab.params_panel.handle(key)
+        if isinstance(h, PairField):
+            out += [(key, f, i) for i, f in enumerate(h.fields)]
+        elif isinstance(h, NumberField):
+            out.append((key, h, None))
+    return [(k, f, i) for k, f, i in out if not f.disabled]
+
+
+def type_into(page, label: str, text: str, *, paste: bool = False):
+    inp = page.get_by_label(label, exact=True)
+    inp.scroll_into_view_if_needed()
+    inp.click()
+    page.keyboard.press("Control+A")
+    page.keyboard.press("Delete")
+    if paste:
+        page.keyboard.insert_text(text)  # one input event with the whole text, as a paste
+    else:
+        page.keyboard.type(text, delay=KEY_DELAY_MS)
+    return inp
+
+
+def quiet(tab, settle, worker) -> None:
+    wait_until(lambda: not settle.pending(), 20, "the field's pause")
+    wait_until(lambda: not worker.busy, 120, "an idle worker")
+
+
+def param_value(tab, key: str, i: int | None, text: str):
+    """The parameters the core makes of ``text`` typed into field ``key`` (element ``i`` of a
+    pair), or the DesignError / ValueError it raises."""
+    spec = tab.params_panel.spec(key)
+    v = parse_number(text) / spec.shown_scale
+    if i is not None:
+        pair = list(getattr(tab.state.params, spec.name))
+        pair[i] = v
+        v = tuple(pair)
+    p = tab.state.params.replace(**{spec.name: v})
+    p.robot(tab.robot)
+    return p
+
+
+def check_field(page, tab, rec, key, field, i, text, *, paste=False):
+    before, shown_before = tab.state.params, field.text
+    try:
+        want = param_value(tab, key, i, text)
+    except (DesignError, ValueError):
+        want = None
+    rec.start()
+    inp = type_into(page, field.label, text, paste=paste)
+    wait_until(lambda: field.text == text, 10, f"{text!r} on the server")
+    quiet(tab, tab.settle, tab.worker)
+    where = f"{field.label} ← {text!r}{' (pasted)' if paste else ''}"
+    if want is not None and want != before:
+        assert [s.params for s in rec.submitted] == [want], where  # never a prefix
+        assert tab.state.params == want and rec.notes == [], (where, rec.notes)
+        assert inp.input_value() == text, where
+    else:
+        assert rec.submitted == [] and tab.state.params == before, where
+        if want is None:
+            assert len(rec.notes) == 1 and rec.notes[0][2], (where, rec.notes)
+            title, body, _ = rec.notes[0]
+            spec = tab.params_panel.spec(key)
+            assert spec.title.lower() in body.lower() or field.label in body, (where, body)
+        wait_until(lambda: inp.input_value() == shown_before, 10, f"{where}: the value back")
+
+
+def restore(page, tab, rec, field, text: str) -> None:
+    if field.text != text:
+        type_into(page, field.label, text)
+        wait_until(lambda: field.text == text, 10, "the original value on the server")
+        quiet(tab, tab.settle, tab.worker)
+
+
+def test_every_parameter_field_typed_key_by_key_and_pasted(server, page):
+    tab = only_tab(server)
+    idle(tab)
+    page.get_by_text("Parameters", exact=True).first.click()
+    rec = Recorder(tab, "set_state", tab)
+    try:
+        fields = number_fields(tab)
+        assert len(fields) >= 15, [f.label for _, f, _ in fields]
+        for key, field, i in fields:
+            original = field.text
+            for text in TEXTS:
+                check_field(page, tab, rec, key, field, i, text)
+                restore(page, tab, rec, field, original)
+            check_field(page, tab, rec, key, field, i, PASTED, paste=True)
+            restore(page, tab, rec, field, original)
+    finally:
+        rec.close()
+
+
+PLACEMENT_FIELDS = {  # label → the placement's value the field shows
+    "Offset (mm) · x": lambda pl: pl.offset_m[0] * 1e3,
+    "Offset (mm) · y": lambda pl: pl.offset_m[1] * 1e3,
+    "Rotation (deg)": lambda pl: pl.rotation_deg,
+    "Scale": lambda pl: pl.scale,
+}
+CASES = [*((t, False) for t in TEXTS), (PASTED, True)]
+
+
+def check_placement(page, tab, rec, field, text: str, paste: bool) -> None:
+    pl0, st0 = tab.state.placement, tab.state
+    shows = PLACEMENT_FIELDS[field.label]
+    rec.start()
+    inp = type_into(page, field.label, text, paste=paste)
+    wait_until(lambda: field.text == text, 10, "the text on the server")
+    quiet(tab, tab.settle, tab.worker)
+    where = f"{field.label} ← {text!r}"
+    assert len(rec.submitted) <= 1, where  # never a prefix on the way
+    if rec.submitted:  # applied: the placement typed, nothing said
+        got = shows(tab.state.placement)
+        assert math.isclose(got, parse_number(text), rel_tol=1e-12, abs_tol=1e-9), where
+        assert rec.notes == [] and inp.input_value() == text, (where, rec.notes)
+        return
+    assert tab.state is st0 and tab.state.placement == pl0, where  # refused: nothing changed
+    assert len(rec.notes) == 1 and rec.notes[0][2], (where, rec.notes)
+    wait_until(
+        lambda: parse_number(inp.input_value()) == pytest.approx(shows(pl0)),
+        10,
+        f"{where}: the value in force back",
+    )
+
+
+def check_knot(page, tab, rec, text: str, paste: bool) -> None:
+    """Knot 4's s: a typed value is kept between the knot's neighbours (said once)."""
+    kp = tab.knots_panel
+    ks0 = list(tab.state.knots_s)
+    rec.start()
+    type_into(page, kp.knot_s.label, text, paste=paste)
+    wait_until(lambda: kp.knot_s.text == text, 10, "the text on the server")
+    quiet(tab, tab.settle, tab.worker)
+    where = f"Knot s ← {text!r}"
+    assert len(rec.submitted) <= 1, where
+    if text == "abc":
+        assert rec.submitted == [] and len(rec.notes) == 1, (where, rec.notes)
+        return
+    lo, hi = ks0[2], ks0[4]
+    s = tab.state.knots_s[3]
+    assert lo < s < hi, where
+    v = parse_number(text) * 1e-3
+    if lo + 1e-3 <= v <= hi - 1e-3:
+        assert s == pytest.approx(v, abs=1e-12) and rec.notes == [], where
+    else:  # kept next to a neighbour and said so once
+        assert len(rec.notes) == 1 and "kept" in rec.notes[0][0], (where, rec.notes)
+
+
+def test_placement_and_knot_fields_typed_key_by_key_and_pasted(server, page):
+    """The placement of a drawing (star.svg, an example) and the selected knot's s."""
+    tab = only_tab(server)
+    idle(tab)
+    g0 = tab.worker.generation
+    choose(page, "Example", "star.svg")
+    wait_until(lambda: tab.worker.generation > g0 and tab.state.source.placeable, 30, "star")
+    idle(tab)
+    page.get_by_text("Placement (SVG/DXF)", exact=True).first.click()
+    panel = tab.contour_panel
+    page.get_by_text(AUTO_OFFSET_LABEL, exact=True).click()  # the offset typed, not automatic
+    wait_until(lambda: not panel.pl_offset.disabled, 10, "the offset editable")
+    rec = Recorder(tab, "set_state", tab)
+    try:
+        for field in [*panel.pl_offset.fields, panel.pl_rot, panel.pl_scale]:
+            original = field.text
+            for text, paste in CASES:
+                check_placement(page, tab, rec, field, text, paste)
+                restore(page, tab, rec, field, original)
+        choose(page, "Example", "paper_fig2.csv")
+        wait_until(lambda: tab.state.knots_s is not None and not tab.worker.busy, 60, "knots")
+        choose(page, "Knot", "4")
+        wait_until(lambda: tab.knots_panel.knot_sel.value == "4", 10, "knot 4 selected")
+        for text, paste in CASES:
+            check_knot(page, tab, rec, text, paste)
+    finally:
+        rec.close()
+
+
+def check_dual(page, da, rec, attr: str, field, text: str, paste: bool) -> None:
+    in_force = da._in_force
+    try:
+        want = dataclasses.replace(in_force, **{attr: parse_number(text)}).to_params()
+    except ValueError:
+        want = None
+    rec.start()
+    inp = type_into(page, field.label, text, paste=paste)
+    wait_until(lambda: field.text == text, 10, "the text on the server")
+    quiet(da, da.settle, da.worker)
+    where = f"{field.label} ← {text!r}"
+    if want is not None and getattr(in_force, attr) != parse_number(text):
+        assert rec.submitted == [want] and rec.notes == [], (where, rec.notes)
+        assert getattr(da._in_force, attr) == parse_number(text), where
+        assert inp.input_value() == text, where
+        return
+    assert rec.submitted == [] and da._in_force == in_force, where
+    if want is None:
+        assert len(rec.notes) == 1, (where, rec.notes)
+    wait_until(
+        lambda: parse_number(inp.input_value()) == getattr(in_force, attr),
+        10,
+        f"{where}: the value in force back",
+    )
+
+
+def test_dual_arm_fields_typed_key_by_key_and_pasted(server, page):
+    """The Dual arm tab's numbers: "1.5e5" typed into Stiffness K applies K = 1.5e5 N/m, the
+    paper's unstable case (QA: it applied 155 N/m and showed "stable")."""
+    tab = only_tab(server)
+    da = server.sessions[tab.client.client_id].dualarm
+    page.get_by_role("tab", name="Dual arm").click()
+    wait_until(lambda: not da.worker.busy and da._shown is not None, 120, "a dual-arm result")
+    rec = Recorder(da, "submit", da.worker)
+    try:
+        for key, attr in INPUT_FIELDS.items():
+            field = getattr(da, key)
+            if not isinstance(field, NumberField):
+                continue
+            original = field.text
+            for text, paste in CASES:
+                check_dual(page, da, rec, attr, field, text, paste)
+                restore(page, da, rec, field, original)
+    finally:
+        rec.close()
+        page.get_by_role("tab", name="Macro-micro").click()

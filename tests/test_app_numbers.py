@@ -1,0 +1,28 @@
+"""mmdesigner.numbers: what a typed text means (no browser)."""
+
+from __future__ import annotations
+
+import pytest
+from mmdesigner.numbers import format_number, parse_number
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [("1.5e5", 1.5e5), ("2.5e-1", 0.25), ("-3", -3.0), ("1e9", 1e9), (" 0,53 ", 0.53),
+     ("−2", -2.0), ("+4", 4.0), ("1_000", 1000.0), (".5", 0.5)],
+)  # fmt: skip
+def test_numbers_people_type(text, value):
+    assert parse_number(text) == value
+
+
+@pytest.mark.parametrize("text", ["abc", "1.5e", "-", "", "  ", "nan", "inf", "1e999", "2.5e-"])
+def test_not_numbers_name_the_field_and_the_text(text):
+    with pytest.raises(ValueError, match="Process speed") as e:
+        parse_number(text, "Process speed (m/s)")
+    assert "Traceback" not in str(e.value)
+
+
+@pytest.mark.parametrize("v", [0.53, 150000.0, 1e-6, -3.0, 984.1900000001, 2.5e-1, 1e9, 0.0])
+def test_format_reads_back(v):
+    assert parse_number(format_number(v)) == pytest.approx(v, rel=1e-12)
+    assert format_number(150000.0) == "150000" and format_number(0.53) == "0.53"
