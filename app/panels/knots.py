@@ -30,6 +30,13 @@ def handle_sizes(points: np.ndarray) -> tuple[float, float]:
     return float(np.clip(0.25 * diag, 0.005, 0.06)), float(np.clip(0.02 * diag, 0.0008, 0.007))
 
 
+KNOT_POSITION = "Knot position (mm)"
+KNOT_POSITION_HINT = (
+    "where the selected knot sits: its distance along the contour from the contour's start "
+    "(the paper's arc length s)"
+)
+
+
 class KnotsPanel(Panel):
     """The "Knots" folder and the knot gizmos."""
 
@@ -42,7 +49,7 @@ class KnotsPanel(Panel):
         self._drag_last = 0.0
         gui = tab.client.gui
         self.knot_sel = gui.add_dropdown("Knot", ["1"], initial_value="1")
-        self.knot_s = NumberField(gui, "Knot s (mm)", 0.0, hint="the knot's arc length along P")
+        self.knot_s = NumberField(gui, KNOT_POSITION, 0.0, hint=KNOT_POSITION_HINT)
         self.knot_add = gui.add_button("Add knot")
         self.knot_remove = gui.add_button("Remove knot")
         self.knot_auto = gui.add_button("Auto-place knots")

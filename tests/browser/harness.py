@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 from mmdesigner.main import Designer
-from playwright.sync_api import Browser, Page, sync_playwright
+from playwright.sync_api import Browser, Locator, Page, sync_playwright
 from viser.transforms import SO3
 
 CHROMIUM_ARGS = [
@@ -79,8 +79,20 @@ def plot_pixels(page: Page, index: int = 0) -> str:
     )
 
 
+def number_input(page: Page, label: str) -> Locator:
+    """The text input of the designer's number field labelled ``label``.
+
+    viser's text inputs are not tied to their label (the label's ``for`` names an id the input
+    does not carry), so ``get_by_label`` finds dropdowns, checkboxes and sliders but not these:
+    the input is found in the row of the label with exactly this text."""
+    if '"' in label:
+        raise ValueError(f"label {label!r} holds a double quote")
+    row = f'//label[normalize-space(.)="{label}"]/ancestor::div[contains(@class,"mantine-Flex-root")][1]'
+    return page.locator(f"xpath={row}//input").first
+
+
 def set_number(page: Page, label: str, value: float) -> None:
-    inp = page.get_by_label(label, exact=True)
+    inp = number_input(page, label)
     inp.fill(str(value))
     inp.press("Enter")
 

@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mmdesigner.panels.knots import KNOT_POSITION
 
-from .harness import plot_pixels, set_number, status, wait_result
+from .harness import number_input, plot_pixels, set_number, status, wait_result
 
 pytestmark = pytest.mark.browser
 
@@ -107,9 +108,9 @@ def test_opens_with_default_result(page):
 def test_moving_a_knot_updates_the_plots(page):
     before = status(page)
     pixels = plot_pixels(page, 3)  # micro offsets: they follow P − P_M, so any knot move shows
-    inp = page.get_by_label("Knot s (mm)", exact=True)
+    inp = number_input(page, KNOT_POSITION)
     s0 = float(inp.input_value())
-    set_number(page, "Knot s (mm)", round(s0 + 20.0, 3))
+    set_number(page, KNOT_POSITION, round(s0 + 20.0, 3))
     after = wait_result(page, int(before["gen"]))
     assert after["status"] in ("ok", "field")
     assert after["maxErrMm"] != before["maxErrMm"]
@@ -154,9 +155,9 @@ def test_export_trajectory_csv_columns_and_values(page):
 
 def test_export_waits_for_a_running_computation(page):
     before = status(page)
-    inp = page.get_by_label("Knot s (mm)", exact=True)
+    inp = number_input(page, KNOT_POSITION)
     s_new = round(float(inp.input_value()) + 10.0, 3)
-    set_number(page, "Knot s (mm)", s_new)
+    set_number(page, KNOT_POSITION, s_new)
     d = download(page, "Export trajectory CSV")  # clicked while the job may still run
     after = wait_result(page, int(before["gen"]))
     header, a = read_csv(d.path())
@@ -174,8 +175,8 @@ def test_a_saved_design_runs_headless_to_the_designers_export(page, tmp_path):
     import sys
 
     before = status(page)
-    inp = page.get_by_label("Knot s (mm)", exact=True)
-    set_number(page, "Knot s (mm)", round(float(inp.input_value()) + 3.0, 3))  # a hand-made knot
+    inp = number_input(page, KNOT_POSITION)
+    set_number(page, KNOT_POSITION, round(float(inp.input_value()) + 3.0, 3))  # a hand-made knot
     wait_result(page, int(before["gen"]))
     exported = read_csv(download(page, "Export trajectory CSV").path())
     design = tmp_path / "design.json"
@@ -227,15 +228,15 @@ def test_two_tabs_do_not_interfere(server, browser, page):
         assert abs(float(sb["lengthM"]) - 0.730868) < 1e-5  # a new tab opens on the reference
         set_number(
             a,
-            "Knot s (mm)",
-            round(float(a.get_by_label("Knot s (mm)", exact=True).input_value()) + 5, 3),
+            KNOT_POSITION,
+            round(float(number_input(a, KNOT_POSITION).input_value()) + 5, 3),
         )
         sa2 = wait_result(a, int(sa["gen"]))
         assert abs(float(sa2["lengthM"]) - 0.8) < 1e-9
         set_number(
             b,
-            "Knot s (mm)",
-            round(float(b.get_by_label("Knot s (mm)", exact=True).input_value()) + 7, 3),
+            KNOT_POSITION,
+            round(float(number_input(b, KNOT_POSITION).input_value()) + 7, 3),
         )
         sb2 = wait_result(b, int(sb["gen"]))
         assert abs(float(sb2["lengthM"]) - 0.730868) < 1e-5  # B kept its own contour

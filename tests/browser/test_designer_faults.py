@@ -15,8 +15,9 @@ import mmdesigner.gui as gui_mod
 import numpy as np
 import psutil
 import pytest
+from mmdesigner.panels.knots import KNOT_POSITION
 
-from .harness import only_tab, open_tab, set_number, status, wait_result, wait_until
+from .harness import number_input, only_tab, open_tab, set_number, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -170,7 +171,7 @@ def test_tab_closed_mid_computation_and_a_reconnect(server, browser, page):
         return real(req, progress)
 
     b.worker._compute = slow
-    set_number(b_page, "Knot s (mm)", float(b_page.get_by_label("Knot s (mm)").input_value()) + 3)
+    set_number(b_page, KNOT_POSITION, float(number_input(b_page, KNOT_POSITION).input_value()) + 3)
     wait_until(lambda: b.worker.busy, what="B computing")
     b_page.close()
     wait_until(lambda: b.client.client_id not in server.tabs, what="B removed")
@@ -202,12 +203,12 @@ def test_five_tabs_at_once_see_their_own_results(server, browser, page):
     tabs = [(page, first)] + [(p, server.tabs[int(status(p)["client"])]) for p in extra]
     assert len({id(t) for _, t in tabs}) == 5
     try:
-        s0 = float(page.get_by_label("Knot s (mm)", exact=True).input_value())
+        s0 = float(number_input(page, KNOT_POSITION).input_value())
         for rnd in range(1):
             gens = [int(status(p)["gen"]) for p, _ in tabs]
             want = [round(s0 + 4.0 * k + 1.5 * rnd + 1.0, 3) for k in range(len(tabs))]
             for (p, _), v in zip(tabs, want, strict=True):  # all five in flight together
-                inp = p.get_by_label("Knot s (mm)", exact=True)
+                inp = number_input(p, KNOT_POSITION)
                 inp.fill(str(v))
                 inp.press("Enter")
             for (p, t), g, v in zip(tabs, gens, want, strict=True):
@@ -217,9 +218,7 @@ def test_five_tabs_at_once_see_their_own_results(server, browser, page):
                 res = t._shown.res
                 assert abs(res.knots_s[1] * 1e3 - v) < 1e-6  # the result shown is its own
                 assert st["maxErrMm"] == str(res.summary["max_err_mm"])
-                assert (
-                    abs(float(p.get_by_label("Knot s (mm)", exact=True).input_value()) - v) < 1e-6
-                )
+                assert abs(float(number_input(p, KNOT_POSITION).input_value()) - v) < 1e-6
         errs = {t._shown.res.summary["max_err_mm"] for _, t in tabs}
         assert len(errs) == len(tabs)  # five different designs, five different results
     finally:

@@ -8,9 +8,10 @@ import math
 
 import numpy as np
 import pytest
+from mmdesigner.panels.knots import KNOT_POSITION
 from viser import TransformControlsEvent
 
-from .harness import idle, only_tab, set_number, status, wait_result, wait_until
+from .harness import idle, number_input, only_tab, set_number, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -84,7 +85,7 @@ def test_dragging_a_knot_moves_it_along_the_contour(server, page):
     assert abs(tab.state.knots_s[i] - s_new) < 2e-4  # projected back onto the contour
     assert after["maxErrMm"] != before["maxErrMm"]
     want = tab.state.knots_s[i] * 1e3
-    inp = page.get_by_label("Knot s (mm)", exact=True)
+    inp = number_input(page, KNOT_POSITION)
     wait_until(
         lambda: abs(float(inp.input_value() or "nan") - want) < 0.051,  # shown to 0.1 mm
         10,

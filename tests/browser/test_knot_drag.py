@@ -16,11 +16,13 @@ import time
 
 import numpy as np
 import pytest
+from mmdesigner.panels.knots import KNOT_POSITION
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
 from .harness import (
     canvas_box,
     idle,
+    number_input,
     only_tab,
     plot_pixels,
     scene_page_xy,
@@ -136,7 +138,7 @@ def test_a_real_mouse_drag_moves_the_knot_and_recomputes(server, page):
     h.on_update(record)
     before = status(page)
     pixels = plot_pixels(page, 3)  # micro offsets: they follow P − P_M, so any knot move shows
-    knot_input = page.get_by_label("Knot s (mm)", exact=True)
+    knot_input = number_input(page, KNOT_POSITION)
     page.evaluate(JS_STATUS_LOG)
 
     # --- the drag: half-way slowly, a result arrives with the button held; the rest at once

@@ -22,7 +22,7 @@ from mmdesigner.panels.contour import AUTO_OFFSET_LABEL
 
 from mmlib.design import DesignError
 
-from .harness import choose, idle, only_tab, wait_until
+from .harness import choose, idle, number_input, only_tab, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -72,7 +72,7 @@ def number_fields(tab) -> list[tuple[str, NumberField, int | None]]:
 
 
 def type_into(page, label: str, text: str, *, paste: bool = False):
-    inp = page.get_by_label(label, exact=True)
+    inp = number_input(page, label)
     inp.scroll_into_view_if_needed()
     inp.click()
     page.keyboard.press("Control+A")

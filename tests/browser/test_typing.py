@@ -14,9 +14,10 @@ from pathlib import Path
 
 import pytest
 from mmdesigner.panels.contour import AUTO_OFFSET_LABEL
+from mmdesigner.panels.knots import KNOT_POSITION
 from mmdesigner.settle import SETTLE_S
 
-from .harness import choose, idle, only_tab, status, wait_result, wait_until
+from .harness import choose, idle, number_input, only_tab, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -63,7 +64,7 @@ def typing_notes(notes: list[tuple[str, str, bool]]) -> list[tuple[str, str, boo
 def type_over(page, label: str, text: str):
     """Select the whole value of the input labelled ``label`` and type ``text`` key by key;
     returns the input (its shown values are logged from just before the first key)."""
-    inp = page.get_by_label(label, exact=True)
+    inp = number_input(page, label)
     inp.scroll_into_view_if_needed()
     inp.click()
     page.keyboard.press("Control+A")
@@ -119,12 +120,12 @@ def test_knot_s_typed_key_by_key(server, page, notes):
     wait_until(lambda: tab.knots_panel.knot_sel.value == "4", what="knot 4 selected")
     ks0 = list(tab.state.knots_s)
     assert ks0[2] < 0.1215 < 0.150 < ks0[4], ks0  # the case the QA session reported
-    inp = page.get_by_label("Knot s (mm)", exact=True)
+    inp = number_input(page, KNOT_POSITION)
     wait_until(lambda: abs(float(inp.input_value()) - ks0[3] * 1e3) < 0.051, 10, "knot 4's s")
     old = inp.input_value()
     before = status(page)
     t0 = time.monotonic()
-    type_over(page, "Knot s (mm)", "150")
+    type_over(page, KNOT_POSITION, "150")
     t_typed = time.monotonic() - t0
     settled(tab, tab.knots_panel.knot_s, "150")
     st = final_result(page, tab, before)
@@ -146,10 +147,10 @@ def test_knot_s_beyond_its_neighbour_is_kept_and_said_once(server, page, notes):
     idle(tab)
     assert tab.knots_panel.knot_sel.value == "4"
     ks0 = list(tab.state.knots_s)
-    inp = page.get_by_label("Knot s (mm)", exact=True)
+    inp = number_input(page, KNOT_POSITION)
     old = inp.input_value()
     before = status(page)
-    type_over(page, "Knot s (mm)", "5000")
+    type_over(page, KNOT_POSITION, "5000")
     # while typing the field keeps what was typed (the knot is already kept at knot 5 − 1 mm)
     assert inp.input_value() == "5000"
     settled(tab, tab.knots_panel.knot_s, "5000")
@@ -200,7 +201,7 @@ def test_process_speed_typed_key_by_key_says_nothing_about_zero(server, page, no
     tab = only_tab(server)
     idle(tab)
     page.get_by_text("Parameters", exact=True).first.click()
-    inp = page.get_by_label("Process speed (m/s)", exact=True)
+    inp = number_input(page, "Process speed (m/s)")
     old = inp.input_value()
     before = status(page)
     type_over(page, "Process speed (m/s)", "0.4")  # "0" is refused, "0.4" is applied
@@ -239,7 +240,7 @@ def test_offset_typed_key_by_key(server, page, notes):
     page.get_by_text("Placement (SVG/DXF)", exact=True).first.click()
     page.get_by_text(AUTO_OFFSET_LABEL, exact=True).click()  # the offset typed, not automatic
     wait_until(lambda: not tab.contour_panel.pl_offset.disabled, 10, "the offset editable")
-    inp = page.get_by_label(OFFSET_X, exact=True)
+    inp = number_input(page, OFFSET_X)
     inp.wait_for(state="visible")
     old = inp.input_value()
     assert float(old) == pytest.approx(984.19, abs=0.01), old
@@ -266,7 +267,7 @@ def test_offset_refused_while_typed_slowly_is_one_notification_and_the_field_res
     tab = only_tab(server)
     idle(tab)
     state, shown, st = tab.state, tab._shown, status(page)
-    inp = page.get_by_label(OFFSET_X, exact=True)
+    inp = number_input(page, OFFSET_X)
     type_over(page, OFFSET_X, "80")
     assert inp.input_value() == "80" and notes == []  # (still within the pause)
     settled(tab, tab.contour_panel.pl_offset, "80")
