@@ -184,6 +184,9 @@ def study_markdown(st: StudyResult) -> str:
     )
 
 
+SHOW_DUAL_ARM = "Show the dual arm"  # camera, 3D and plots (also pressed by the tab itself)
+
+
 class DualArmTab:
     """Everything the "Dual arm" tab of one browser tab owns."""
 
@@ -191,7 +194,7 @@ class DualArmTab:
         self,
         client: viser.ClientHandle,
         tabs: Any,
-        plot_panel: Any | None = None,
+        plot_tab: Any | None = None,
         *,
         ready: Callable[[], bool] | None = None,
     ) -> None:
@@ -207,14 +210,16 @@ class DualArmTab:
         self._in_force = DualArmInputs()  # the inputs of the newest run submitted
         # typed values: applied at once, refused ones named once typing pauses (mmdesigner.settle)
         self.settle = Settle(name=f"da-settle-{client.client_id}")
+        # called on any use of this tab's controls: the session then shows the dual arm
+        self.on_focus: Callable[[], None] = lambda: None
         self.scene = DualArmScene(client, load_named_arm("corke"), load_named_arm("puma760"))
+        self.scene.visible = False  # shown with the tab (mmdesigner.main.Session.show)
         with tabs.add_tab("Dual arm", viser.Icon.ROBOT):
             self._build_controls()
-        if plot_panel is not None:
-            with plot_panel.add_tab("Dual-arm plots", viser.Icon.CHART_LINE):
-                self._build_plots()
-        else:
-            with tabs.add_tab("Dual-arm plots", viser.Icon.CHART_LINE):
+        # the plots share the Plots tab with the macro-micro charts, one folder shown at a time
+        with plot_tab if plot_tab is not None else tabs.add_tab("Dual-arm plots"):
+            self.plots_folder = client.gui.add_folder("Dual arm", visible=plot_tab is None)
+            with self.plots_folder:
                 self._build_plots()
         self.worker: Worker[Any, RunOutcome] = Worker(
             self._compute, self._apply, name=f"da-worker-{client.client_id}"
@@ -261,8 +266,7 @@ class DualArmTab:
             self.pause = gui.add_button("Pause motion", icon=viser.Icon.PLAYER_PAUSE)
             self.time = gui.add_slider("Motion time (s)", 0.0, 2.0, 0.005, 0.0)
             self.rate = gui.add_dropdown("Playback rate", RATES, initial_value="0.5x")
-            self.view = gui.add_button("View the dual arm", icon=viser.Icon.CAMERA)
-            self.show3d = gui.add_checkbox("Show the dual arm in 3D", True)
+            self.view = gui.add_button(SHOW_DUAL_ARM, icon=viser.Icon.CAMERA)
         with gui.add_folder("Summary (dual arm)"):
             self.summary = gui.add_markdown("computing…")
         with gui.add_folder("Stiffness limit of the sampled loop"):
@@ -391,28 +395,42 @@ class DualArmTab:
             getattr(self, key).on_update(
                 self.settle.field(
                     key,
-                    lambda key=key: self._submit(typing=key),
+                    lambda key=key: self._focused(self._submit, typing=key),
                     lambda key=key: self._restore(key),
                     lambda title, body: self.notify(title, body, error=True),
                     skip=lambda: self._closed,
                     at_pause=is_typed(getattr(self, key)),
                 )
             )
-        self.play.on_click(lambda _e: self._playing.set())
+        self.play.on_click(self._guard(lambda _e: self._playing.set()))
         self.pause.on_click(lambda _e: self._playing.clear())
+        # (not focusing: the playback itself writes this slider)
         self.time.on_update(lambda _e: self.scene.pose_at(float(self.time.value)))
-        self.view.on_click(lambda _e: self.scene.look())
-        self.show3d.on_update(lambda _e: setattr(self.scene, "visible", self.show3d.value))
+        self.view.on_click(self._guard(lambda _e: None))  # _guard shows the dual arm
         self.map_run.on_click(self._guard(lambda _e: self._run_map()))
         self.study_run.on_click(self._guard(lambda _e: self._run_study()))
         self.study_cancel.on_click(self._guard(lambda _e: self._cancel_study()))
         self.export.on_click(self._guard(lambda _e: self._export()))
+
+    def set_shown(self, shown: bool) -> None:
+        """Show (the camera on it) or hide the dual arm in 3D and its plots; hidden, it pauses."""
+        self.scene.visible = shown
+        self.plots_folder.visible = shown
+        if shown:
+            self.scene.look()
+        else:
+            self._playing.clear()
+
+    def _focused(self, fn, *args: Any, **kw: Any) -> Any:
+        self.on_focus()
+        return fn(*args, **kw)
 
     def _guard(self, fn):
         def cb(event: Any) -> None:
             if self._closed:
                 return
             try:
+                self.on_focus()
                 fn(event)
             except ValueError as exc:  # DualArmInputError and the core's own checks
                 self.notify("Cannot use that", str(exc), error=True)

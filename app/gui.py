@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import html
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -88,6 +89,8 @@ class DesignerTab:
         self.settle = Settle(name=f"mm-settle-{client.client_id}")
         self._shown: Outcome | None = None
         self._closed = False
+        # called on any use of this tab's controls: the session then shows the macro-micro
+        self.on_focus: Callable[[], None] = lambda: None
         self._restoring = threading.Event()  # set once the browser's saved design was read
         self.state = default_design(robot, Params.defaults(robot))
         self.scene = SceneView(client, robot)
@@ -134,15 +137,24 @@ class DesignerTab:
         with gui.add_folder("Scanner correction", expand_by_default=False):
             self.correction_panel = CorrectionPanel(self)
         plot_panel = gui.add_panel()
-        with plot_panel.add_tab("Plots", viser.Icon.CHART_LINE):
-            self.plots = PlotPanel(gui)
+        # the Dual arm tab adds its own folder of plots to this tab (see mmdesigner.main)
+        self.plot_tab = plot_panel.add_tab("Plots", viser.Icon.CHART_LINE)
+        with self.plot_tab:
+            self.plots_folder = gui.add_folder("Macro-micro")
+            with self.plots_folder:
+                self.plots = PlotPanel(gui)
         plot_panel.dock_right()
-        self.plot_panel = plot_panel  # the Dual arm tab adds its plots here (see mmdesigner.main)
         for key in self.params_panel.input_keys:
             h = self.params_panel.handle(key)
             h.on_update(
                 self.typed(key, lambda key=key: self.on_params(typing=key), at_pause=is_typed(h))
             )
+
+    def set_shown(self, shown: bool) -> None:
+        """Show (the camera back on the contour) or hide this tab's plots."""
+        self.plots_folder.visible = shown
+        if shown:
+            self.contour_panel.frame_contour()
 
     @property
     def panels(self) -> tuple[Any, ...]:
@@ -170,6 +182,7 @@ class DesignerTab:
             if self.syncing or self._closed:
                 return
             try:
+                self.on_focus()
                 fn(event)
             except USER_ERRORS as exc:
                 self.notify("Cannot use that", str(exc), error=True)
@@ -181,9 +194,14 @@ class DesignerTab:
         the value once the input has been quiet for the pause (``at_pause`` False: at once, for
         a checkbox or a dropdown), or raises; a refused value is named once the input is quiet,
         and ``restore()`` (default: the value in force) goes back into the input."""
+
+        def focused() -> None:
+            self.on_focus()
+            apply()
+
         return self.settle.field(
             key,
-            apply,
+            focused,
             restore or (lambda: self._restore(key)),
             lambda title, body: self.notify(title, body, error=True),
             errors=USER_ERRORS,

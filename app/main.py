@@ -14,9 +14,26 @@ import viser
 
 from mmlib.model.params import RobotParams, load_robot
 
-from .dualarm_tab import DualArmTab
+from .dualarm_tab import SHOW_DUAL_ARM, DualArmTab
 from .gui import DesignerTab
-from .panels.contour import MAX_UPLOAD_BYTES
+from .panels.contour import FRAME_CONTOUR, MAX_UPLOAD_BYTES
+
+# viser tells the server nothing when a tab is opened, so the page does: a click on the "Dual
+# arm" tab presses that tab's "Show the dual arm", a click on "Macro-micro" its "Frame contour"
+# (each press is an ordinary GUI event; a click that does not change the tab presses nothing).
+# It runs from an image's onerror: viser shows HTML as innerHTML, where a <script> would not run.
+_FOLLOW_TABS_JS = (
+    "if(!window.__mmTabs){window.__mmTabs=1;var part='macro';"
+    "document.addEventListener('click',function(e){"
+    "var t=e.target.closest&&e.target.closest('[role=tab]');if(!t)return;"
+    "var n=t.textContent.trim();var want=n==='Dual arm'?'dual':n==='Macro-micro'?'macro':null;"
+    "if(!want||want===part)return;part=want;"
+    f"var label=want==='dual'?'{SHOW_DUAL_ARM}':'{FRAME_CONTOUR}';var k=0;"
+    "(function press(){var b=[].slice.call(document.querySelectorAll('button')).find("
+    "function(b){return b.textContent.trim()===label;});"
+    "if(b){b.click();}else if(k++<60){setTimeout(press,50);}})();},true);}"
+)
+FOLLOW_TABS_HTML = f'<img src="data:," alt="" style="display:none" onerror="{_FOLLOW_TABS_JS}">'
 
 
 def is_loopback(host: str) -> bool:
@@ -41,9 +58,23 @@ class Session:
         self.dualarm = DualArmTab(
             client,
             self.tab_group,
-            designer.plot_panel,
+            designer.plot_tab,
             ready=lambda: designer.worker.last_result is not None,
         )
+        client.gui.add_html(FOLLOW_TABS_HTML)
+        self.part = "macro"  # what the 3D view and the Plots tab show: "macro" or "dual"
+        self._part_lock = threading.Lock()
+        designer.on_focus = lambda: self.show("macro")
+        self.dualarm.on_focus = lambda: self.show("dual")
+
+    def show(self, part: str) -> None:
+        """Turn the 3D view and the Plots tab to one system (on any use of its tab's controls)."""
+        with self._part_lock:
+            if part == self.part:
+                return
+            self.part = part
+        self.dualarm.set_shown(part == "dual")
+        self.designer.set_shown(part == "macro")
 
     def close(self) -> None:
         self.designer.close()

@@ -104,6 +104,17 @@ class Spec:
     flag_scale: float = 1.0  # flag value = stored value × flag_scale
     group: str = "process"
     applies: Callable[[Params], bool] | None = None  # None: always
+    words: tuple[str, ...] = ()  # a choice parameter: each choice in plain words, in enum order
+
+    def choice_text(self, value: str) -> str:
+        """A choice as the designer lists it: the value files and flags use, then plain words
+        ("interp: targets interpolated in each arm period (the paper)")."""
+        words = dict(zip(self.choices, self.words, strict=False)).get(value)
+        return f"{value}: {words}" if words else value
+
+    def choice_value(self, text: str) -> str:
+        """The value of a choice as :meth:`choice_text` lists it (or the value itself)."""
+        return text.split(": ", 1)[0]
 
     @property
     def choices(self) -> tuple[str, ...]:
@@ -211,11 +222,14 @@ PARAMS: tuple[Spec, ...] = (
          "spline: a cubic spline through the knots (the paper); optimized: knots placed for the "
          "fastest plan that keeps the scanner in its field; lowpass: the contour low-pass "
          "filtered", SplitMethod, SplitMethod.SPLINE, flag="--split", group="split",
-         applies=_split),
+         applies=_split, words=("a spline through the knots (the paper)",
+                                "knots placed for the fastest plan", "the contour smoothed")),
     Spec("end", "Spline ends",
          "the spline's end conditions: auto is periodic for a closed contour and natural for an "
          "open one; clamped uses the contour's end tangents", EndChoice, EndChoice.AUTO,
-         flag="--end", group="split", applies=_split),
+         flag="--end", group="split", applies=_split,
+         words=("periodic if closed, else natural", "no bending at the ends",
+                "along the contour's end tangents", "the start joins the end smoothly")),
     Spec("knot_spacing_m", "Knot spacing (mm)",
          "the largest distance between automatically placed knots", float, DEFAULT_SPACING_M,
          "m", 2e-3, 10.0, shown_unit="mm", shown_scale=1e3, step=1.0, flag="--knot-spacing",
@@ -234,12 +248,13 @@ PARAMS: tuple[Spec, ...] = (
     Spec("planner", "Planner",
          "paper: the paper's constant-speed planner (eqs 17, 22, 23); optimal: time-optimal "
          "under the same torque limits", Planner, Planner.PAPER, flag="--planner",
-         group="planner"),
+         group="planner", words=("constant speed (the paper)", "fastest under the torque limits")),
     Spec("timing", "Timing",
          "spot: the spot moves along the contour at the process speed (a smooth s ↔ S, the arm "
          "planned along it); paper: s ↔ S linear between knots as in the paper, the spot faster "
          "than the process speed where the scanner covers extra length", Timing, Timing.SPOT,
-         flag="--timing", group="planner", applies=_split),
+         flag="--timing", group="planner", applies=_split,
+         words=("the spot at the process speed", "linear between knots (the paper)")),
     Spec("alpha", "Torque reserve α",
          "the share of the torque limits the planner may use (eq 11); the rest is kept for the "
          "controller", float, FromRobot("macro.alpha"), "", 0.0, 1.0, lo_open=True, step=0.01,
@@ -272,7 +287,9 @@ PARAMS: tuple[Spec, ...] = (
     Spec("micro_mode", "Scanner command",
          "feedforward: the galvo's inverse model with the arm's error predicted over the period "
          "(default); interp: the paper's target interpolation within each arm period", MicroMode,
-         MicroMode.FEEDFORWARD, flag="--micro-mode", group="scanner", applies=_split),
+         MicroMode.FEEDFORWARD, flag="--micro-mode", group="scanner", applies=_split,
+         words=("the galvo's inverse model, arm error predicted",
+                "targets interpolated in each arm period (the paper)")),
     Spec("micro_period_s", "Scanner servo period (ms)",
          "the galvo controller's sample period; the arm's period must be a whole multiple of it",
          float, FromRobot("micro.period_s"), "s", 0.0, 0.1, lo_open=True, shown_unit="ms",

@@ -23,6 +23,7 @@ from ..numbers import NumberField, PairField
 from .base import Panel, Tab
 
 MAX_UPLOAD_BYTES = 20_000_000
+FRAME_CONTOUR = "Frame contour"  # a View button (also pressed by the Macro-micro tab itself)
 DEFAULT_CONTOUR = REFERENCE_CONTOUR
 PLACEMENT_FIELDS = ("pl_auto", "pl_offset", "pl_rot", "pl_scale")
 UPLOAD_TYPES = ".csv,.svg,.dxf,text/csv,image/svg+xml"  # what the file dialog offers
@@ -108,7 +109,7 @@ class ContourPanel(Panel):
         self.example = gui.add_dropdown("Example", names, initial_value=DEFAULT_CONTOUR.name)
         self.contour_info = gui.add_markdown(contour_label(tab.state, True))
         self.view_btns = gui.add_button_group(
-            "View", ("Frame contour", "Top view", "Whole cell"), hint="point the 3D camera"
+            "View", (FRAME_CONTOUR, "Top view", "Whole cell"), hint="point the 3D camera"
         )
         self.upload = gui.add_upload_button(
             "Upload contour",
@@ -164,11 +165,7 @@ class ContourPanel(Panel):
         self.draw_open.on_click(tab.guard(lambda _e: self._draw_edit("open")))
         self.draw_close.on_click(tab.guard(lambda _e: self._draw_edit("close")))
         self.draw_clear.on_click(tab.guard(lambda _e: self._draw_edit("clear")))
-        self.view_btns.on_click(
-            lambda e: (
-                self.frame_contour() if e.target.value == "Frame contour" else self.frame_cell()
-            )
-        )
+        self.view_btns.on_click(tab.guard(lambda e: self._view(e.target.value)))
 
     # --- the placement inputs ------------------------------------------------------------------
     def _placement_shown(self) -> Placement:
@@ -333,7 +330,7 @@ class ContourPanel(Panel):
 
     # --- the camera ----------------------------------------------------------------------------
     def _view(self, which: str) -> None:
-        if which == "Frame contour":
+        if which == FRAME_CONTOUR:
             self.frame_contour()
         elif which == "Top view":
             self.tab.top_view()

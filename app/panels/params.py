@@ -40,7 +40,7 @@ def shown(spec: Spec, value: Any, fallback: Any = None) -> Any:
     if value is None:
         return fallback
     if isinstance(value, StrEnum):
-        return value.value
+        return spec.choice_text(value.value)  # the value and its plain words
     if isinstance(value, bool):
         return value
     if isinstance(value, tuple):
@@ -50,6 +50,8 @@ def shown(spec: Spec, value: Any, fallback: Any = None) -> Any:
 
 def stored(spec: Spec, value: Any) -> Any:
     """The stored value of what an input holds (the schema checks it afterwards)."""
+    if spec.choices:
+        return spec.choice_value(value)
     if spec.kind is bool or isinstance(value, str):
         return value
     if spec.kind is tuple:
@@ -74,7 +76,10 @@ class ParamsPanel:
             self.inputs[spec.name] = gui.add_checkbox(spec.label, value, hint=hint)
         elif isinstance(spec.kind, type) and issubclass(spec.kind, StrEnum):
             self.inputs[spec.name] = gui.add_dropdown(
-                spec.label, spec.choices, initial_value=value.value, hint=hint
+                spec.label,
+                tuple(spec.choice_text(c) for c in spec.choices),
+                initial_value=spec.choice_text(value.value),
+                hint=hint,
             )
         elif spec.kind is tuple:
             self.inputs[spec.name] = PairField(gui, spec.label, shown(spec, value), hint=hint)

@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from mmdesigner.panels.analyses import floor_speed
 
+from mmlib.design import SPECS
+
 from .harness import choose, idle, only_tab, status, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
@@ -20,7 +22,7 @@ def test_lowpass_split_and_galvo_loop(server, page):
     page.get_by_text("Parameters", exact=True).first.click()
     start = status(page)
     assert start["splitMethod"] == "spline" and float(start["fieldUsed"]) < 1.0
-    choose(page, "Split method", "lowpass")
+    choose(page, "Split method", SPECS["split_method"].choice_text("lowpass"))
     low = wait_result(page, int(start["gen"]))
     assert low["splitMethod"] == "lowpass" and low["status"] == "ok"
     assert int(low["nKnots"]) != int(start["nKnots"])  # the filter's own knots
@@ -40,7 +42,7 @@ def test_lowpass_split_and_galvo_loop(server, page):
     assert "| galvo angle loop | on |" in tab.summary.content
     page.get_by_text("Galvo angle loop", exact=True).click()  # back to the defaults
     g = wait_result(page, int(galvo["gen"]))
-    choose(page, "Split method", "spline")
+    choose(page, "Split method", SPECS["split_method"].choice_text("spline"))
     back = wait_result(page, int(g["gen"]))
     idle(tab)
     assert back["nKnots"] == start["nKnots"] and back["maxErrMm"] == start["maxErrMm"]

@@ -16,10 +16,11 @@ import shutil
 from pathlib import Path
 
 import pytest
+from mmdesigner.dualarm_tab import SHOW_DUAL_ARM
 
 from mmlib.dualarm import CSV_COLUMNS
 
-from .harness import choose, set_number
+from .harness import choose, number_input, set_number, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -52,10 +53,30 @@ def wait_study(page, states: list[str], after_gen: int = 0, timeout_ms: int = TI
 
 
 @pytest.fixture(scope="module")
-def dpage(page):
-    page.get_by_role("tab", name="Dual arm").click()
-    page.get_by_role("tab", name="Dual-arm plots").click()
+def dpage(page, server):
+    page.get_by_role("tab", name="Dual arm").click()  # the page presses "Show the dual arm"
+    session = next(iter(server.sessions.values()))
+    wait_until(lambda: session.part == "dual", 30, "the dual arm shown")
     return page
+
+
+def test_the_tabs_turn_the_3d_view_and_the_plots(dpage, server):
+    """Issue 12: opening a tab shows its system in 3D and in the Plots tab, with no more clicks
+    (the macro-micro scene carries no pedestals; the dual arm's charts replace the other's)."""
+    session = next(iter(server.sessions.values()))
+    macro_charts = dpage.get_by_text("Planner: Ṡ (m/s) along S")
+    dual_charts = dpage.get_by_text("Dual arm: relative and absolute error")
+    assert session.dualarm.scene.visible
+    dual_charts.first.wait_for(state="visible", timeout=30_000)
+    macro_charts.first.wait_for(state="detached", timeout=30_000)
+    dpage.get_by_role("tab", name="Macro-micro").click()
+    wait_until(lambda: session.part == "macro", 30, "the macro-micro shown")
+    macro_charts.first.wait_for(state="visible", timeout=30_000)
+    dual_charts.first.wait_for(state="detached", timeout=30_000)
+    assert not session.dualarm.scene.visible
+    dpage.get_by_role("tab", name="Dual arm").click()
+    wait_until(lambda: session.part == "dual", 30, "the dual arm shown again")
+    dual_charts.first.wait_for(state="visible", timeout=30_000)
 
 
 def test_opens_with_the_default_result(dpage):
@@ -105,7 +126,7 @@ def test_export_csv_has_the_core_columns(dpage):
 
 def test_bad_value_is_a_notification_and_the_result_stays(dpage):
     before = wait_da(dpage, 0)
-    vmax = dpage.get_by_label("Vmax (m/s)", exact=True)
+    vmax = number_input(dpage, "Vmax (m/s)")
     shown = vmax.input_value()
     set_number(dpage, "Vmax (m/s)", 0.01)  # too slow for lift + turn in 2 s
     # named once the typing has paused, and the input goes back to the value in force
@@ -178,7 +199,7 @@ def test_screenshot(dpage, tmp_path):
             timeout=120_000,
         )
     dpage.set_viewport_size({"width": 1600, "height": 1000})
-    dpage.get_by_role("button", name="View the dual arm").click()
+    dpage.get_by_role("button", name=SHOW_DUAL_ARM).click()
     dpage.get_by_role("button", name="Play motion").click()
     dpage.wait_for_timeout(1500)
     dpage.get_by_role("button", name="Pause motion").click()
