@@ -99,6 +99,8 @@ class DesignerTab:
             hold=lambda: self.worker.busy, ready=self._sent, name=f"mm-pacer-{client.client_id}"
         )
         self._build_gui(max_upload_bytes)
+        with self.sync():  # what does not apply to the defaults is greyed out from the start
+            self.params_panel.set_disabled(self.state.params)
         self.worker: Worker[Request, Outcome] = Worker(
             self._compute,
             self._apply,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 from mmdesigner.dualarm_tab import INPUT_FIELDS
 from mmdesigner.numbers import NumberField, PairField, parse_number
@@ -32,11 +33,14 @@ KEY_DELAY_MS = 60
 
 
 class Recorder:
-    """Notifications and submitted designs of one tab (server side), from ``start()`` on."""
+    """Notifications and submitted designs of one tab (server side), from ``start()`` on.
 
-    def __init__(self, tab, submit_attr: str, owner) -> None:
+    ``dry``: the tab's worker is not run (what is tested is the value the typing puts in force,
+    not its result; a pipeline run per keystroke case would cost the suite minutes)."""
+
+    def __init__(self, tab, submit_attr: str, owner, worker) -> None:
         self.tab, self.notes, self.submitted = tab, [], []
-        self._owner, self._attr = owner, submit_attr
+        self._owner, self._attr, self._worker = owner, submit_attr, worker
         real_notify, real_submit = tab.notify, getattr(owner, submit_attr)
 
         def notify(title, body, *, error=False):
@@ -45,16 +49,29 @@ class Recorder:
 
         def submit(x, *a, **k):
             self.submitted.append(x)
+            if self._dry and owner is worker:
+                return worker.generation
             return real_submit(x, *a, **k)
 
+        self._dry = False
         tab.notify = notify
         setattr(owner, submit_attr, submit)
+
+    def dry(self, on: bool) -> None:
+        self._dry = on
+        if self._owner is self._worker:
+            return  # the recording submit above is the worker's
+        if on:
+            self._worker.submit = lambda *a, **k: self._worker.generation
+        else:
+            vars(self._worker).pop("submit", None)
 
     def start(self) -> None:
         self.notes.clear()
         self.submitted.clear()
 
     def close(self) -> None:
+        self.dry(False)
         del self.tab.notify
         delattr(self._owner, self._attr)
 
@@ -82,6 +99,14 @@ def type_into(page, label: str, text: str, *, paste: bool = False):
     else:
         page.keyboard.type(text, delay=KEY_DELAY_MS)
     return inp
+
+
+def shown_number(inp) -> float:
+    """The number the page's field shows (NaN while it still shows text that is none)."""
+    try:
+        return parse_number(inp.input_value())
+    except ValueError:
+        return math.nan
 
 
 def quiet(tab, settle, worker) -> None:
@@ -128,30 +153,44 @@ def check_field(page, tab, rec, key, field, i, text, *, paste=False):
         wait_until(lambda: inp.input_value() == shown_before, 10, f"{where}: the value back")
 
 
+def restore_in_force(tab, key: str, state) -> None:
+    """Back to ``state`` and its value in the field, from the server (no typing to time)."""
+    if tab.state != state:
+        tab.set_state(state)
+    tab._restore(key)
+    wait_until(lambda: not tab.settle.pending(), 20, "the field quiet")
+
+
 def restore(page, tab, rec, field, text: str) -> None:
     if field.text != text:
         type_into(page, field.label, text)
         wait_until(lambda: field.text == text, 10, "the original value on the server")
         quiet(tab, tab.settle, tab.worker)
+        if hasattr(tab, "contour_panel"):  # a placement places its knots in a second run
+            wait_until(lambda: tab.state.knots_s is not None, 60, "the knots placed")
+            quiet(tab, tab.settle, tab.worker)
 
 
 def test_every_parameter_field_typed_key_by_key_and_pasted(server, page):
     tab = only_tab(server)
     idle(tab)
     page.get_by_text("Parameters", exact=True).first.click()
-    rec = Recorder(tab, "set_state", tab)
+    rec = Recorder(tab, "set_state", tab, tab.worker)
+    rec.dry(True)
+    st0 = tab.state
     try:
         fields = number_fields(tab)
-        assert len(fields) >= 15, [f.label for _, f, _ in fields]
+        assert len(fields) >= 14, [f.label for _, f, _ in fields]
         for key, field, i in fields:
-            original = field.text
             for text in TEXTS:
                 check_field(page, tab, rec, key, field, i, text)
-                restore(page, tab, rec, field, original)
+                restore_in_force(tab, key, st0)
             check_field(page, tab, rec, key, field, i, PASTED, paste=True)
-            restore(page, tab, rec, field, original)
+            restore_in_force(tab, key, st0)
     finally:
         rec.close()
+        tab.set_state(tab.state)  # a result again for the tests that follow
+        idle(tab)
 
 
 PLACEMENT_FIELDS = {  # label → the placement's value the field shows
@@ -174,13 +213,18 @@ def check_placement(page, tab, rec, field, text: str, paste: bool) -> None:
     assert len(rec.submitted) <= 1, where  # never a prefix on the way
     if rec.submitted:  # applied: the placement typed, nothing said
         got = shows(tab.state.placement)
-        assert math.isclose(got, parse_number(text), rel_tol=1e-12, abs_tol=1e-9), where
+        assert math.isclose(got, parse_number(text), rel_tol=1e-12, abs_tol=1e-9), (
+            where,
+            [s.placement for s in rec.submitted],
+            rec.notes,
+        )
         assert rec.notes == [] and inp.input_value() == text, (where, rec.notes)
         return
-    assert tab.state is st0 and tab.state.placement == pl0, where  # refused: nothing changed
+    assert tab.state.placement == pl0, where  # refused: nothing changed
+    assert np.array_equal(tab.state.contour.points, st0.contour.points), where
     assert len(rec.notes) == 1 and rec.notes[0][2], (where, rec.notes)
     wait_until(
-        lambda: parse_number(inp.input_value()) == pytest.approx(shows(pl0)),
+        lambda: shown_number(inp) == pytest.approx(shows(pl0)),
         10,
         f"{where}: the value in force back",
     )
@@ -221,7 +265,10 @@ def test_placement_and_knot_fields_typed_key_by_key_and_pasted(server, page):
     panel = tab.contour_panel
     page.get_by_text(AUTO_OFFSET_LABEL, exact=True).click()  # the offset typed, not automatic
     wait_until(lambda: not panel.pl_offset.disabled, 10, "the offset editable")
-    rec = Recorder(tab, "set_state", tab)
+    quiet(tab, tab.settle, tab.worker)  # that click re-places the drawing and its knots
+    wait_until(lambda: tab.state.knots_s is not None, 60, "the knots placed")
+    quiet(tab, tab.settle, tab.worker)
+    rec = Recorder(tab, "set_state", tab, tab.worker)  # (a placement's knots come from a run)
     try:
         for field in [*panel.pl_offset.fields, panel.pl_rot, panel.pl_scale]:
             original = field.text
@@ -236,6 +283,8 @@ def test_placement_and_knot_fields_typed_key_by_key_and_pasted(server, page):
             check_knot(page, tab, rec, text, paste)
     finally:
         rec.close()
+        tab.set_state(tab.state)
+        idle(tab)
 
 
 def check_dual(page, da, rec, attr: str, field, text: str, paste: bool) -> None:
@@ -258,7 +307,7 @@ def check_dual(page, da, rec, attr: str, field, text: str, paste: bool) -> None:
     if want is None:
         assert len(rec.notes) == 1, (where, rec.notes)
     wait_until(
-        lambda: parse_number(inp.input_value()) == getattr(in_force, attr),
+        lambda: shown_number(inp) == getattr(in_force, attr),
         10,
         f"{where}: the value in force back",
     )
@@ -271,7 +320,8 @@ def test_dual_arm_fields_typed_key_by_key_and_pasted(server, page):
     da = server.sessions[tab.client.client_id].dualarm
     page.get_by_role("tab", name="Dual arm").click()
     wait_until(lambda: not da.worker.busy and da._shown is not None, 120, "a dual-arm result")
-    rec = Recorder(da, "submit", da.worker)
+    rec = Recorder(da, "submit", da.worker, da.worker)
+    rec.dry(True)
     try:
         for key, attr in INPUT_FIELDS.items():
             field = getattr(da, key)
