@@ -176,11 +176,14 @@ class SceneView:
             for h in self._corners:
                 h.remove()  # its label goes with it
             self._corners = []
+            pts = contour.points
+            diag = float(np.hypot(*(pts.max(axis=0) - pts.min(axis=0))))
+            r = float(np.clip(0.012 * diag, 0.0006, 0.006))  # sized to the part, as the knots
             for i, k in enumerate(contour.corners()[: len(CORNER_LABELS)]):
                 x, y = contour.points[k]
                 h = sc.add_icosphere(
                     f"/design/corner{i}",
-                    radius=0.006,
+                    radius=r,
                     color=(250, 160, 0),
                     position=(x, y, 0.0),
                     **SPHERE,

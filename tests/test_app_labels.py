@@ -5,8 +5,10 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from mmdesigner.panels.analyses import floor_speed
 from mmdesigner.panels.contour import contour_label
+from mmdesigner.panels.knots import handle_sizes
 
 from mmlib.design import Source
 from mmlib.stages.contour import Contour
@@ -33,3 +35,17 @@ def test_contour_label_of_an_example_drawing():
 def test_floor_speed_never_rounds_up():
     assert floor_speed(0.9545) == 0.954 and floor_speed(0.53) == 0.53 and floor_speed(1.0) == 1.0
     assert all(floor_speed(v) <= v for v in np.linspace(0.001, 3.0, 997))
+
+
+def test_knot_handles_are_sized_to_the_part_and_its_knots():
+    """Issue 12: on a 60 mm part with knots 14 mm apart the gizmos do not overlap (QA: 46 gizmos on
+    spline.DXF, each larger than the part's features)."""
+
+    square = np.array([[0.0, 0.0], [0.06, 0.0], [0.06, 0.06], [0.0, 0.06]])
+    g_alone, d_alone = handle_sizes(square)
+    assert g_alone == pytest.approx(0.25 * np.hypot(0.06, 0.06))
+    ks = np.arange(0.0, 0.24, 0.014)
+    g, d = handle_sizes(square, ks)
+    assert g == pytest.approx(0.8 * 0.014) and d == pytest.approx(0.12 * 0.014)
+    ref = np.array([[0.0, 0.0], [1.0, 0.0]])
+    assert handle_sizes(ref) == (0.06, 0.007)  # at most the reference contour's sizes

@@ -344,15 +344,17 @@ class ContourPanel(Panel):
         cam.up_direction = (0.0, 0.0, 1.0)
 
     def frame_contour(self, *, top: bool = False) -> None:
-        """Look at the contour's bounding box from the start view's direction (``top``: from
-        above, tilted 3° so that +y stays up on the screen), at a distance that fits it in a 60°
-        field of view with some arm around it."""
+        """Look at the contour's bounding box from the start view's direction, at a distance that
+        fits it in a 60° field of view with some arm around it (``top``: from above, tilted 3° so
+        that +y stays up on the screen, close enough for the part to fill most of the view)."""
         pts = self.tab.state.contour.points
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         c = 0.5 * (lo + hi)
-        d = max(1.6 * float(np.hypot(*(hi - lo))), 0.25)  # m from the look-at point
+        diag = float(np.hypot(*(hi - lo)))
+        d = max(1.6 * diag, 0.25)  # m from the look-at point
         u = np.array([0.0, -0.85, 1.3]) / np.hypot(0.85, 1.3)  # the start view's direction
-        if top:
+        if top:  # nothing of the arm to keep in view: the part fills most of the height
+            d = max(1.2 * diag, 0.04)
             u = np.array([0.0, -math.sin(math.radians(3.0)), math.cos(math.radians(3.0))])
         cam = self.tab.client.camera  # position first: viser's position setter shifts look_at
         cam.position = (float(c[0] + d * u[0]), float(c[1] + d * u[1]), float(d * u[2]))

@@ -23,11 +23,17 @@ def mm_text(s_m: float) -> str:
     return f"{s_m * 1e3:.1f} mm"
 
 
-def handle_sizes(points: np.ndarray) -> tuple[float, float]:
+def handle_sizes(points: np.ndarray, knots_s: np.ndarray | None = None) -> tuple[float, float]:
     """(gizmo scale, knot dot radius) in m for a contour: sized to the part (a quarter and 2 % of
-    its bounding box's diagonal), at most the reference contour's 60 mm and 7 mm."""
+    its bounding box's diagonal) and to its knots (a gizmo at most 0.8 of the median distance
+    between knots, so that neighbours do not overlap), at most the reference contour's 60 mm
+    and 7 mm."""
     diag = float(np.hypot(*(points.max(axis=0) - points.min(axis=0))))
-    return float(np.clip(0.25 * diag, 0.005, 0.06)), float(np.clip(0.02 * diag, 0.0008, 0.007))
+    gizmo, dot = 0.25 * diag, 0.02 * diag
+    if knots_s is not None and len(knots_s) > 2:
+        gap = float(np.median(np.diff(np.asarray(knots_s, dtype=float))))
+        gizmo, dot = min(gizmo, 0.8 * gap), min(dot, 0.12 * gap)
+    return float(np.clip(gizmo, 0.003, 0.06)), float(np.clip(dot, 0.0005, 0.007))
 
 
 KNOT_POSITION = "Knot position (mm)"
@@ -239,7 +245,7 @@ class KnotsPanel(Panel):
             self.knot_sel.value = str(min(sel, len(ks) - 1) + 1)
         self.sync_input()
         pts = tab.state.contour.at(np.asarray(ks))
-        gizmo, dot_r = handle_sizes(tab.state.contour.points)
+        gizmo, dot_r = handle_sizes(tab.state.contour.points, np.asarray(ks))
         with tab.client.atomic():
             for i, (x, y) in enumerate(pts):
                 interior = 0 < i < len(ks) - 1

@@ -54,7 +54,8 @@ def test_upload_frames_the_contour_and_view_buttons_move_the_camera(server, page
     centre = np.array([1.030, 0.225])
     pos = wait_look_at(seen, centre, "the browser's camera to look at the uploaded contour")
     dist = float(np.linalg.norm(pos - np.array([*centre, 0.0])))
-    assert 0.2 < dist < 0.4  # close: the 60 mm part fills a good share of the view
+    # close, from above: the 60 mm part (72 mm across its box) fills most of the view's height
+    assert 0.06 < dist < 0.12
     assert page.get_by_text("tri.csv").first.is_visible()  # the contour label names it
     page.get_by_role("button", name="Whole cell").click()
     wait_look_at(seen, np.array([0.9, -0.05]), "the whole-cell view")

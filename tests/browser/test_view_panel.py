@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mmdesigner.panels.knots import handle_sizes
 
 from .harness import idle, only_tab, wait_until
 
@@ -29,8 +30,11 @@ def test_handles_arm_field_top_view_and_legend(server, page):
     wait_until(lambda: kp.knot_handles, 30, "the small part's handles")
     small = kp.knot_handles[0].scale
     diag = float(np.hypot(0.045, 0.030))
-    assert small == pytest.approx(0.25 * diag) < big  # sized to the part
-    assert kp.knot_dots[1].radius == pytest.approx(0.02 * diag)
+    gizmo, dot = handle_sizes(tab.state.contour.points, np.asarray(tab.state.knots_s))
+    assert small == pytest.approx(gizmo) and gizmo < big and gizmo <= 0.25 * diag  # to the part
+    assert kp.knot_dots[1].radius == pytest.approx(dot) and dot <= 0.02 * diag
+    gaps = np.diff(tab.state.knots_s)
+    assert gizmo <= 0.8 * np.median(gaps) + 1e-12  # and to its knots: neighbours do not overlap
     # the upload is seen from above and the arm is out of the way
     cam = tab.client.camera
     wait_until(lambda: abs(cam.look_at[0] - 1.0225) < 1e-3, 30, "the camera on the part")
@@ -61,3 +65,43 @@ def test_handles_arm_field_top_view_and_legend(server, page):
     for label in ("Show the scan field", "Show knot handles"):
         page.get_by_text(label, exact=True).click()
     wait_until(lambda: scene.field.visible and all(h.visible for h in kp.knot_handles), 10, "")
+
+
+def _star_csv(n: int = 8, r_out: float = 30.0, r_in: float = 19.0) -> bytes:
+    """An 8-pointed star of 60 mm at the far side of the work zone (a part with corners)."""
+    a = np.linspace(0.0, 2 * np.pi, 2 * n, endpoint=False)
+    r = np.where(np.arange(2 * n) % 2 == 0, r_out, r_in)
+    xy = np.column_stack([1000 + r * np.cos(a), 150 + r * np.sin(a)])
+    xy = np.vstack([xy, xy[:1]])
+    return ("x_mm,y_mm\n" + "".join(f"{x:.3f},{y:.3f}\n" for x, y in xy)).encode()
+
+
+def test_readme_screenshot_of_an_upload(server, browser, tmp_path):
+    """The README's picture of an uploaded part: seen from above, the arm out of the way, the
+    handles sized to the part, the spot path in its error colours with the legend
+    (docs/figures/designer_upload.png when MMDESIGNER_SCREENSHOT=1)."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    from .harness import open_tab
+
+    page = open_tab(browser, server.port, 1600, 1000)
+    tab = next(t for t in server.tabs.values() if t.client.client_id == max(server.tabs))
+    g = tab.worker.generation
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "star.csv", "mimeType": "text/csv", "buffer": _star_csv()}]
+    )
+    wait_until(lambda: tab.worker.generation > g and tab.state.knots_s is not None, 60, "knots")
+    idle(tab)
+    page.locator("#mm-error-legend").wait_for(state="attached")
+    for close in page.locator(".mantine-Notification-closeButton").all():  # software WebGL
+        close.click(timeout=2000, force=True)
+    page.wait_for_timeout(1500)  # the scene's paced updates and a repaint
+    out = tmp_path / "designer_upload.png"
+    page.screenshot(path=str(out))
+    page.close()
+    assert out.stat().st_size > 10_000
+    if os.environ.get("MMDESIGNER_SCREENSHOT") == "1":
+        dest = Path(__file__).resolve().parents[2] / "docs" / "figures" / "designer_upload.png"
+        shutil.copy(out, dest)
