@@ -190,8 +190,8 @@ class Contour:
         """:meth:`project` of one point (s, distance); contours of a few segments in plain
         Python, the same arithmetic (a job's order projects thousands of single points)."""
         if len(self.points) > SCALAR_SEGMENTS:
-            s, d = self.project(np.asarray(q, dtype=float)[None, :])
-            return float(s[0]), float(d[0])
+            s_all, d_all = self.project(np.asarray(q, dtype=float)[None, :])
+            return float(s_all[0]), float(d_all[0])
         qx, qy = float(q[0]), float(q[1])
         vs, pp = self._lists
         best, k_best, t_best = math.inf, 0, 0.0
