@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 import viser
 
+from mmlib.analysis.job import JobError, contour_knots, plan_job
+from mmlib.analysis.job import JobResult as PlannedJob
 from mmlib.design import Design, DesignError, Params
 from mmlib.io import design_file
 from mmlib.model.params import RobotParams
@@ -33,16 +35,17 @@ from .panels.analyses import AnalysesPanel
 from .panels.contour import MAX_UPLOAD_BYTES, PLACEMENT_FIELDS, ContourPanel, default_design
 from .panels.correction import CorrectionPanel
 from .panels.export import RESULT_STATUSES, ExportPanel
+from .panels.job import JobPanel, JobSpec, job_markdown
 from .panels.knots import KnotsPanel
 from .panels.params import ParamsPanel
 from .panels.playback import PlaybackPanel
 from .panels.view import ViewPanel
 from .plots import PlotPanel
-from .scene import SceneView
+from .scene import SceneView, error_scale_mm
 from .settle import Action, Settle
 from .worker import JobResult, Worker
 
-USER_ERRORS = (ContourError, DesignError, mk.KnotError, ValueError)  # → a notification
+USER_ERRORS = (ContourError, DesignError, JobError, mk.KnotError, ValueError)  # → a notification
 SAVED_KEY = "mmdesigner.design"  # the browser's localStorage key of the design in force
 RESTORE_WAIT_S = 10.0  # how long a new tab waits for the browser's saved design
 
@@ -53,12 +56,23 @@ class Request:
     robot: RobotParams
     state_gen: int
     baseline: PipelineResult | None = None  # the last baseline run: reused when still the same
+    job: JobSpec | None = None  # a drawing of several contours: planned as one job
 
 
 @dataclass(frozen=True)
 class Outcome:
-    res: PipelineResult  # with the unsplit baseline's run (res.baseline) when split
+    res: PipelineResult | None  # with the unsplit baseline's run (res.baseline) when split
     state_gen: int
+    job: PlannedJob | None = None  # the job's result (res is None then)
+    spec: JobSpec | None = None
+    params: Params | None = None  # the job's design parameters
+
+    @property
+    def status(self) -> str:
+        if self.job is not None:
+            return self.job.status
+        assert self.res is not None
+        return self.res.status
 
 
 class DesignerTab:
@@ -72,6 +86,7 @@ class DesignerTab:
     export_panel: ExportPanel
     correction_panel: CorrectionPanel
     view_panel: ViewPanel
+    job_panel: JobPanel
 
     def __init__(
         self,
@@ -88,6 +103,8 @@ class DesignerTab:
         # typed values: applied at once, refused or clamped ones spoken of once typing pauses
         self.settle = Settle(name=f"mm-settle-{client.client_id}")
         self._shown: Outcome | None = None
+        self.job: JobSpec | None = None  # the job in force (None: one contour)
+        self._adopted: np.ndarray | None = None  # the selected contour's knots taken from a job
         self._closed = False
         # called on any use of this tab's controls: the session then shows the macro-micro
         self.on_focus: Callable[[], None] = lambda: None
@@ -121,6 +138,8 @@ class DesignerTab:
         self.progress = gui.add_progress_bar(0.0, animated=True)
         with gui.add_folder("Contour"):
             self.contour_panel = ContourPanel(self, max_upload_bytes=max_upload_bytes)
+        with gui.add_folder("Job"):
+            self.job_panel = JobPanel(self)
         with gui.add_folder("Knots"):
             self.knots_panel = KnotsPanel(self)
         with gui.add_folder("3D view", expand_by_default=False):
@@ -162,6 +181,7 @@ class DesignerTab:
     def panels(self) -> tuple[Any, ...]:
         return (
             self.contour_panel,
+            self.job_panel,
             self.knots_panel,
             self.view_panel,
             self.analyses_panel,
@@ -235,9 +255,13 @@ class DesignerTab:
         with self._lock:
             self.state = state
             self._state_gen += 1
+            if self.job is not None:  # the Knots panel's edits are the selected contour's
+                self.job = self.job.with_knots(self.job.selected, self._hand_set(state.knots_s))
             shown = self.worker.last_result
-            base = shown.value.res.baseline if shown is not None and shown.value else None
-            gen = self.worker.submit(Request(state, self.robot, self._state_gen, base))
+            out = shown.value if shown is not None else None
+            base = out.res.baseline if out is not None and out.res is not None else None
+            req = Request(state, self.robot, self._state_gen, base, self.job)
+            gen = self.worker.submit(req)
         self.status.content = self._status_html(self._shown_gen(), "running", True, "computing…")
         self._save_soon()
         return gen
@@ -284,15 +308,65 @@ class DesignerTab:
     def contour_changed(self, *, show_placement: bool = True) -> None:
         """New contour: draw it, auto-place knots on the next run. ``show_placement`` False: the
         placement came from its inputs (typed: never written back while typing)."""
+        self._set_job(None)
         self.scene.show_contour(self.state.contour)
         self.contour_panel.design_changed(show_placement=show_placement)
         self.set_state(self.state.replace(knots_s=None))
         self.knots_panel.design_changed()
 
+    # --- a job: a drawing of several contours -------------------------------------------------
+    def _set_job(self, job: JobSpec | None) -> None:
+        with self._lock:
+            self.job = job
+            self._adopted = None
+        self.job_panel.job_changed(job)
+
+    def _hand_set(self, knots: Any) -> Any:
+        """The selected contour's knots if set by hand (None: the job's automatic ones)."""
+        if knots is None or (self._adopted is not None and np.array_equal(knots, self._adopted)):
+            return None
+        return knots
+
+    def load_job(self, contours: list[Any], state: Design) -> None:
+        order = self.job.order if self.job is not None else self.job_panel.order.value
+        self._set_job(JobSpec(tuple(contours), str(order), 0))
+        self.state = state.replace(contour=contours[0], knots_s=None)
+        self.scene.show_contour(contours[0])  # (the last job's numbers and travel go)
+        self.scene.show_job_contours(contours, 0)
+        self.contour_panel.design_changed()
+        self.set_state(self.state)
+        self.knots_panel.design_changed()
+
+    def set_job_order(self, order: str) -> None:
+        with self._lock:
+            if self.job is None or self.job.order == order:
+                return
+            self.job = JobSpec(self.job.contours, order, self.job.selected, self.job.knots)
+        self.set_state(self.state)
+
+    def select_contour(self, i: int) -> None:
+        """Contour i goes into the Knots panel with the knots the job uses along it (its own if
+        set by hand); nothing is planned again."""
+        with self._lock:
+            job = self.job
+            if job is None or i == job.selected or not 0 <= i < len(job.contours):
+                return
+            ks: Any = job.knots_by_contour().get(i)
+            shown = self._shown.job if self._shown is not None else None
+            auto = contour_knots(shown, i) if shown is not None else None
+            self.job = JobSpec(job.contours, job.order, i, job.knots)
+            self._adopted = None if ks is not None else auto
+            knots = np.asarray(ks) if ks is not None else auto
+            self.state = self.state.replace(contour=job.contours[i], knots_s=knots)
+        self.scene.show_job_contours(job.contours, i)
+        self.knots_panel.design_changed()
+        self.job_panel.job_changed(self.job)
+
     def design_loaded(self, st: Design, *, example: bool = False) -> None:
         """A design file replaces the whole design (its knots and parameters too)."""
         self.settle.clear()  # nothing typed is left to say
         st = st.replace(correction=self.state.correction)  # the scanner's, not the design file's
+        self._set_job(None)
         self.state = st
         self.contour_panel.from_example = example
         self._params_to_gui()
@@ -325,6 +399,10 @@ class DesignerTab:
 
     def shown_result(self) -> PipelineResult | None:
         return None if self._shown is None else self._shown.res
+
+    def shown_job(self) -> PlannedJob | None:
+        """The job result on screen (None: a one-contour design is shown)."""
+        return None if self._shown is None else self._shown.job
 
     # =========================================================================================
     # typed inputs of the design (placement and parameters): the value in force
@@ -395,6 +473,17 @@ class DesignerTab:
             return False
 
     def _compute(self, req: Request, progress) -> Outcome:
+        if req.job is not None:  # as mmlib job plans it (mmlib.cli.job)
+            job = req.job
+            jr = plan_job(
+                list(job.contours),
+                req.state.params,
+                req.robot,
+                order=job.order,
+                knots=job.knots_by_contour(),
+                progress=progress,
+            )
+            return Outcome(None, req.state_gen, jr, job, req.state.params)
         res = run(
             req.state, req.robot, with_baseline=True, baseline=req.baseline, progress=progress
         )
@@ -412,6 +501,8 @@ class DesignerTab:
     def _adopt_knots(self, out: Outcome) -> bool:
         """Take the knots a run placed automatically (spline split, none set) into the design."""
         res = out.res
+        if res is None:
+            return self._adopt_job_knots(out)
         with self._lock:
             if (
                 res.knots_s is not None
@@ -424,6 +515,53 @@ class DesignerTab:
                 return True
         return False
 
+    def _adopt_job_knots(self, out: Outcome) -> bool:
+        """The knots the job used along the selected contour go into the Knots panel (when the
+        design holds none for it)."""
+        with self._lock:
+            spec = self.job
+            if (
+                out.job is None
+                or spec is None
+                or out.state_gen != self._state_gen
+                or self.state.knots_s is not None
+                or not self.state.params.uses_knots
+            ):
+                return False
+            ks = contour_knots(out.job, spec.selected)
+            if ks is None:
+                return False
+            self._adopted = ks
+            self.state = self.state.replace(knots_s=ks)
+        return True
+
+    def _apply_job(self, gen: int, out: Outcome) -> None:
+        """Show a job's result (see :mod:`mmdesigner.panels.job`)."""
+        jr, spec = out.job, out.spec
+        assert jr is not None and spec is not None
+        if jr.status not in ("ok", "tolerance") or jr.sim is None or jr.traj is None:
+            self._show_failure(gen, jr.status, jr.message)
+            return
+        adopt = self._adopt_job_knots(out)
+        params = out.params or self.state.params
+        tol = params.error_tol_m
+        summary = dict(jr.summary, job_order=spec.order)
+        robot = params.robot(self.robot)
+        with self.client.atomic():
+            self.plots.update_job(jr, robot)
+            self.summary.content = job_markdown(summary)
+            self.job_panel.show_job(summary)
+            self.playback_panel.show_result(jr)
+            self.view_panel.show_scale(error_scale_mm(jr.sim.err[jr.traj.laser_on > 0]))
+            self.progress.visible = False
+            note = "" if jr.status == "ok" else jr.message
+            self.status.content = self._status_html(gen, jr.status, False, note, summary)
+        self.client.flush()
+        self._shown = out
+        self.pacer.submit("result", lambda: self.scene.show_job(jr, tol), hold=False)
+        if adopt:
+            self.knots_panel.rebuild()
+
     def _apply(self, job: JobResult[Outcome]) -> None:
         """Show the newest result (runs on the worker thread, never for a stale result)."""
         if self._closed:
@@ -432,6 +570,9 @@ class DesignerTab:
             self._show_failure(job.generation, "error", job.error or "unknown error")
             return
         out = job.value
+        if out.res is None:
+            self._apply_job(job.generation, out)
+            return
         res = out.res
         adopt = self._adopt_knots(out)
         knots = self.knots_panel

@@ -128,13 +128,19 @@ class PlotPanel:
 
     def update(self, res: Any, baseline: Any | None) -> None:
         """Refresh every chart from a PipelineResult (``baseline``: unsplit PipelineResult)."""
-        sim, traj, plan = res.sim, res.traj, res.plan
+        base = None if baseline is None else baseline.sim
+        self._update(res.sim, res.traj, res.plan, res.robot, res.design.params.split, base)
+
+    def update_job(self, jr: Any, robot: Any) -> None:
+        """Refresh every chart from a job's result (mmlib.analysis.job.JobResult; no baseline:
+        the job's is the part-by-part time). The error curve spans the whole job, travel too."""
+        self._update(jr.sim, jr.traj, jr.plan, robot, True, None)
+
+    def _update(self, sim: Any, traj: Any, plan: Any, robot: Any, split: bool, base: Any) -> None:
         if sim is not None:
-            self._err = self._error_data(
-                sim, None if baseline is None else baseline.sim, res.design.params.split
-            )
+            self._err = self._error_data(sim, base, split)
             self._send_error()
-            lim = res.robot.macro.tau_limit
+            lim = robot.macro.tau_limit
             t, tau = sim.t, sim.tau
             x, y1, y2 = decimate(t, [tau[:, 0], tau[:, 1]])
             one = np.ones(len(x))
@@ -147,7 +153,7 @@ class PlotPanel:
             vb = np.sqrt(np.maximum(_finite(plan.x_backward, top=top**2), 0.0))
             self.speed.data = decimate(plan.S * 1e3, [vl, vf, vb, v])
         if traj is not None:
-            fmm = min(res.robot.micro.field_half_m) * 1e3
+            fmm = min(robot.micro.field_half_m) * 1e3
             x, xm, ym = decimate(traj.t, [traj.micro[:, 0] * 1e3, traj.micro[:, 1] * 1e3])
             one = np.ones(len(x))
             self.micro.data = (x, xm, ym, fmm * one, -fmm * one)

@@ -7,6 +7,7 @@ animating it is two ``wxyz`` assignments per frame.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,7 @@ import viser
 import viser.transforms as vtf
 
 from mmlib.model.params import RobotParams
+from mmlib.pipeline import over_tolerance
 from mmlib.stages.contour import Contour
 
 ARM_Z = 0.06  # the arm is drawn above the work plane (m)
@@ -25,6 +27,10 @@ PM_SAMPLES = 600  # points along P_M
 SPOT_SEGMENTS = 1000  # segments of the error-coloured spot path
 FIELD_MARK_STEP_M = 5e-4  # sampling of the red "field exceeded" marks along the contour
 FIELD_MARK_COLOR = (230, 20, 20)
+TOL_MARK_COLOR = (150, 0, 200)  # violet: where the spot error is over the tolerance
+TOL_MARK_NAME = "/design/over_tolerance"
+DASH_M = 3e-3  # a laser-off transition is drawn dashed: 3 mm on, 3 mm off
+TRAVEL_COLOR = (120, 120, 120)
 
 
 def _box(
@@ -99,6 +105,10 @@ class SceneView:
         self._corners: list[Any] = []
         self._spot_path: Any = None
         self.field_marks: Any = None  # red segments where the micro leaves its field (or None)
+        self.tol_marks: Any = None  # violet segments where the error is over the tolerance
+        self.tol_spans: list[tuple[float, float]] = []  # their arc-length spans (m)
+        self._job_nodes: dict[str, Any] = {}  # a job's contours, numbers, dashed transitions
+        self._job_lock = threading.Lock()  # (the GUI's and the pacer's threads both draw them)
         self.error_scale_mm = 0.1  # the spot path's red end (mm): its colour legend reads it
         self._theta_t: np.ndarray | None = None
         self._theta: np.ndarray | None = None
@@ -162,10 +172,13 @@ class SceneView:
         self.field.points = _polyline_segments(sq, z=0.001)
 
     # --- per design ---------------------------------------------------------------------------
-    def show_contour(self, contour: Contour) -> None:
-        """The contour P and its corners (drawn at once, before any result)."""
+    def show_contour(self, contour: Contour, *, job: bool = False) -> None:
+        """The contour P and its corners (drawn at once, before any result; ``job``: the
+        contour of a job selected for knot editing, the job's drawing kept)."""
         sc = self.scene
         with self.client.atomic():
+            if not job:
+                self._clear_job()
             sc.add_line_segments(
                 "/design/P",
                 _polyline_segments(contour.path_points),
@@ -211,18 +224,35 @@ class SceneView:
                 )
             else:
                 self._pm.points = seg
+        if self._pm is not None:
+            self._pm.visible = res.spline is not None
         self.show_field_violation(res.design.contour, res.field_check)
-        sim = res.sim
+        sim, traj = res.sim, res.traj
         if sim is None:
             return
+        self._show_spot(sim, None)
+        tol = res.design.params.error_tol_m
+        self.show_over_tolerance(res.design.contour, over_tolerance(traj.s, sim.err, tol))
+
+    def _show_spot(self, sim: Any, laser_on: np.ndarray | None) -> None:
+        """The simulated spot path coloured by its error (``laser_on``: drawn only where it is
+        on, the colour scale over those samples) and the arm's motion for playback."""
         n = len(sim.t)
         step = max(1, -(-n // SPOT_SEGMENTS))
         idx = np.unique(np.append(np.arange(0, n, step), n - 1))
         err = sim.err[idx] * 1e3
         seg = _polyline_segments(sim.spot[idx], z=0.001)
-        self.error_scale_mm = error_scale_mm(sim.err)
+        marked = sim.err if laser_on is None else sim.err[laser_on > 0]
+        self.error_scale_mm = error_scale_mm(marked if len(marked) else sim.err)
         c = error_colors(0.5 * (err[:-1] + err[1:]), self.error_scale_mm)
         colors = np.stack([c, c], axis=1)
+        if laser_on is not None:  # a segment is drawn when the laser is on at both its ends
+            on = laser_on[idx] > 0
+            keep = on[:-1] & on[1:]
+            seg, colors = seg[keep], colors[keep]
+        if len(seg) == 0:  # (a line needs a segment: one of zero length, at the start)
+            p0 = np.array([[*sim.spot[0], 0.001]])
+            seg, colors = np.stack([p0, p0], axis=1), np.zeros((1, 2, 3), np.uint8)
         if self._spot_path is None:
             self._spot_path = self.scene.add_line_segments(
                 "/design/spot_path", seg, colors=colors, thickness_units="screen", thickness=3.0
@@ -236,6 +266,108 @@ class SceneView:
         self._spot = sim.spot
         self.pose_at(0.0)
 
+    # --- a job: several contours in one motion --------------------------------------------------
+    def _clear_job(self, prefix: str = "/design/job/") -> None:
+        """Remove the job's nodes whose names start with ``prefix``."""
+        with self._job_lock:
+            gone = [n for n in self._job_nodes if n.startswith(prefix)]
+            for n in gone:
+                self._job_nodes.pop(n).remove()
+
+    def _add_job_node(self, h: Any) -> None:
+        """Keep a job node (one added under a name in use replaced the old one already)."""
+        with self._job_lock:
+            self._job_nodes[h.name] = h
+
+    @property
+    def job_node_names(self) -> list[str]:
+        with self._job_lock:
+            return list(self._job_nodes)
+
+    def show_job_contours(self, contours: Any, selected: int) -> None:
+        """A job's contours (drawn at once, before any result): all of them in P's colour, the
+        one selected for knot editing thicker, with its corners."""
+        self.show_contour(contours[selected], job=True)
+        segs = [_polyline_segments(c.path_points) for i, c in enumerate(contours) if i != selected]
+        if segs:
+            self._add_job_node(
+                self.scene.add_line_segments(
+                    "/design/job/contours",
+                    np.concatenate(segs),
+                    colors=(30, 30, 30),
+                    thickness_units="screen",
+                    thickness=1.5,
+                )
+            )
+
+    def show_job(self, jr: Any, error_tol_m: float) -> None:
+        """A job's result: each contour's number in the order at its entry point, the laser-off
+        transitions dashed, the spot path only while the laser is on (coloured by its error),
+        the spans over the tolerance while marking, and the arm's motion for playback."""
+        sc = self.scene
+        jp, traj, sim = jr.path, jr.traj, jr.sim
+        if self._pm is not None:
+            self._pm.visible = False  # (the job's P_M is not drawn)
+        self.show_field_violation(jp.contour, None)
+        with self.client.atomic():
+            self._clear_job("/design/job/n")
+            self._clear_job("/design/job/travel")
+            for k, v in enumerate(jr.visits):
+                x, y = v.path(jr.contours[v.index])[0]
+                self._add_job_node(
+                    sc.add_label(f"/design/job/n{k}", f"{k + 1}", position=(x, y, 0.01))
+                )
+            dashes = [self._dashed(jp.contour, a, b) for a, b, on in
+                      zip(jp.starts, jp.ends, jp.on, strict=True) if not on]  # fmt: skip
+            if dashes:
+                self._add_job_node(
+                    sc.add_line_segments(
+                        "/design/job/travel",
+                        np.concatenate(dashes),
+                        colors=TRAVEL_COLOR,
+                        thickness_units="screen",
+                        thickness=1.5,
+                    )
+                )
+        self._show_spot(sim, traj.laser_on)
+        self.show_over_tolerance(
+            jp.contour, over_tolerance(traj.s, sim.err, error_tol_m, traj.laser_on)
+        )
+
+    @staticmethod
+    def _dashed(path: Contour, a: float, b: float) -> np.ndarray:
+        """Segments of ``path`` between arc lengths a and b, every other DASH_M left out."""
+        n = max(2, int(np.ceil((b - a) / DASH_M)) + 1)
+        p = path.at(np.linspace(a, b, n))
+        seg = _polyline_segments(p, z=0.0008)
+        return seg[::2]
+
+    def show_over_tolerance(self, contour: Contour, spans: list[tuple[float, float]]) -> None:
+        """Thick violet segments over the spans of ``contour`` (arc lengths, m) where the
+        simulated spot error exceeds the tolerance; removed when there are none."""
+        self.tol_spans = list(spans)
+        if self.tol_marks is not None:
+            self.tol_marks.remove()
+            self.tol_marks = None
+        if spans:
+            self.tol_marks = self.scene.add_line_segments(
+                TOL_MARK_NAME,
+                self._span_segments(contour, spans, z=0.0025),
+                colors=TOL_MARK_COLOR,
+                thickness_units="screen",
+                thickness=6.0,
+            )
+
+    @staticmethod
+    def _span_segments(contour: Contour, spans, z: float) -> np.ndarray:
+        segs = []
+        for a, b in spans:
+            if b - a < 2 * FIELD_MARK_STEP_M:  # a single sample: give it a visible length
+                a, b = max(0.0, a - FIELD_MARK_STEP_M), min(contour.length, b + FIELD_MARK_STEP_M)
+            s = np.linspace(a, b, max(2, int(np.ceil((b - a) / FIELD_MARK_STEP_M)) + 1))
+            segs.append(_polyline_segments(contour.at(s), z=z))
+        return np.concatenate(segs)
+
     def show_field_violation(self, contour: Contour, fc: Any) -> None:
         """Thick red segments over the parts of the contour where the micro leaves its field
         (``fc``: the result's FieldCheck, or None); removed when the field is fine."""
@@ -245,15 +377,9 @@ class SceneView:
             self.field_marks = None
         if not intervals:
             return
-        segs = []
-        for a, b in intervals:
-            if b - a < 2 * FIELD_MARK_STEP_M:  # a single sample: give it a visible length
-                a, b = max(0.0, a - FIELD_MARK_STEP_M), min(contour.length, b + FIELD_MARK_STEP_M)
-            s = np.linspace(a, b, max(2, int(np.ceil((b - a) / FIELD_MARK_STEP_M)) + 1))
-            segs.append(_polyline_segments(contour.at(s), z=0.003))
         self.field_marks = self.scene.add_line_segments(
             "/design/field_exceeded",
-            np.concatenate(segs),
+            self._span_segments(contour, intervals, z=0.003),
             colors=FIELD_MARK_COLOR,
             thickness_units="screen",
             thickness=7.0,

@@ -38,6 +38,7 @@ class Tab(Protocol):
     client: viser.ClientHandle
     robot: RobotParams
     state: Design  # the design in force (read it; change it through set_state)
+    job: Any  # the job in force (mmdesigner.panels.job.JobSpec), None for one contour
     settle: Settle
     pacer: Pacer
     scene: SceneView
@@ -99,6 +100,20 @@ class Tab(Protocol):
         """Look at the contour from above with the arm out of the way."""
         ...
 
+    # --- a drawing with several contours: a job (mmdesigner.panels.job) --------------------
+    def load_job(self, contours: list[Any], state: Design) -> None:
+        """``contours`` (two or more) become the job in force, ``state`` its design (holding
+        the first contour: the one the Knots panel edits)."""
+        ...
+
+    def set_job_order(self, order: str) -> None:
+        """Plan the job in force in ``order`` (auto or drawn)."""
+        ...
+
+    def select_contour(self, i: int) -> None:
+        """Make contour i of the job the one the Knots panel edits."""
+        ...
+
     def check_size(self, name: str, content: bytes) -> None:
         """Refuse an upload larger than the tab's limit (ContourError)."""
         ...
@@ -109,7 +124,11 @@ class Tab(Protocol):
         ...
 
     def shown_result(self) -> Any:
-        """The PipelineResult on screen (None before the first)."""
+        """The PipelineResult on screen (None before the first, or while a job is shown)."""
+        ...
+
+    def shown_job(self) -> Any:
+        """The job's JobResult on screen (mmlib.analysis.job; None: no job shown)."""
         ...
 
     @property

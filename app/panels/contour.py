@@ -12,8 +12,10 @@ from typing import Any
 import numpy as np
 import viser
 
+from mmlib.analysis.job import JobError, check_contours
 from mmlib.design import PLACEMENT, Design, Placement, Source
 from mmlib.io import contour_io
+from mmlib.io.job_io import is_job_csv, job_from_bytes
 from mmlib.model.params import RobotParams
 from mmlib.resources import CONTOURS_DIR, REFERENCE_CONTOUR
 from mmlib.stages.contour import Contour, ContourError
@@ -230,6 +232,14 @@ class ContourPanel(Panel):
             self.next_placement = typed
             self.auto_in_force = typed.offset_m is None
             return
+        if tab.job is not None:  # every contour of the drawing placed again
+            contours, pl, _ = job_from_bytes(
+                st.source.data, st.source.filename, placement=typed, robot=tab.robot
+            )
+            self._check_job(st.source.filename, contours)
+            self.next_placement, self.auto_in_force = typed, typed.offset_m is None
+            tab.load_job(contours, st.replace(placement=pl))
+            return
         contour, pl, _, _ = load_source(st.source.data, st.source.filename, typed, tab.robot)
         bad = reach_problem(contour, pl, tab.robot)
         if bad is not None:
@@ -267,6 +277,11 @@ class ContourPanel(Panel):
         ext = Path(name).suffix.lower().lstrip(".")
         drawing = ext in ("svg", "dxf")
         typed = self.placement_typed() if drawing else None
+        if drawing or (ext == "csv" and is_job_csv(content)):
+            contours, pl, notes = job_from_bytes(content, name, placement=typed, robot=tab.robot)
+            if len(contours) > 1 or not drawing:
+                self._load_job(name, content, ext, contours, pl, notes)
+                return
         contour, pl, ext, notes = load_source(content, name, typed, tab.robot)
         if drawing and pl is not None:
             bad = reach_problem(contour, pl, tab.robot)
@@ -284,6 +299,34 @@ class ContourPanel(Panel):
         tab.contour_changed()
         tab.top_view()  # an upload may be a few mm across, under the arm: show it from above
         msg = f"{len(contour.points)} points, {contour.length * 1e3:.1f} mm"
+        if notes:
+            msg += " — " + "; ".join(notes)
+        tab.notify(f"Loaded {name}", msg)
+
+    def _check_job(self, name: str, contours: list[Contour]) -> None:
+        """Refuse a job with a contour that cannot be marked, naming it (index, where, why)."""
+        try:
+            check_contours(contours, self.tab.robot)
+        except JobError as e:
+            raise ContourError(f"{name}: {e}") from None
+
+    def _load_job(self, name: str, content: bytes, ext: str, contours, pl, notes) -> None:
+        """A drawing of several contours (or a CSV with a contour column) becomes a job."""
+        tab = self.tab
+        try:
+            self._check_job(name, contours)
+        except ContourError:
+            self.refused = (name, content) if ext != "csv" else None
+            raise
+        if ext != "csv":
+            typed = self.placement_typed()
+            self.next_placement, self.auto_in_force = typed, typed.offset_m is None
+        self.refused = None
+        src = Source(ext, name, content if ext != "csv" else b"")
+        self.from_example = False
+        tab.load_job(contours, tab.state.replace(source=src, placement=pl))
+        tab.top_view()
+        msg = f"a job of {len(contours)} contours, {sum(c.length for c in contours) * 1e3:.1f} mm"
         if notes:
             msg += " — " + "; ".join(notes)
         tab.notify(f"Loaded {name}", msg)
@@ -347,7 +390,10 @@ class ContourPanel(Panel):
         """Look at the contour's bounding box from the start view's direction, at a distance that
         fits it in a 60° field of view with some arm around it (``top``: from above, tilted 3° so
         that +y stays up on the screen, close enough for the part to fill most of the view)."""
+        job = self.tab.job
         pts = self.tab.state.contour.points
+        if job is not None:
+            pts = np.vstack([c.points for c in job.contours])
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         c = 0.5 * (lo + hi)
         diag = float(np.hypot(*(hi - lo)))

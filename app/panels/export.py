@@ -50,20 +50,23 @@ class ExportPanel(Panel):
         self.load.on_upload(tab.guard(self._on_load))
 
     def export(self, what: str) -> None:
+        """The shown result's CSV: a one-contour design's, or a job's (the columns mmlib job
+        writes: s_m along the contour or transition worked, the laser columns)."""
         tab = self.tab
         r = tab.wait_result(EXPORT_WAIT_S)
-        res = tab.shown_result()
-        if res is None or res.traj is None:
+        jr = tab.shown_job()
+        res = jr if jr is not None else tab.shown_result()
+        traj = jr.export_traj() if jr is not None else None if res is None else res.traj
+        if res is None or traj is None or res.sim is None:
             raise DesignError("no planned trajectory to export yet")
-        if r is None or not r.ok or r.value is None or r.value.res.status not in RESULT_STATUSES:
+        if r is None or not r.ok or r.value is None or r.value.status not in RESULT_STATUSES:
             tab.notify(
                 "Exporting the last good result",
                 "the newest change has no result; the export is the design shown.",
             )
-        assert res.traj is not None and res.sim is not None  # shown results are simulated
         elbow = bool(self.elbow.value)
         if what == "trajectory":
-            text = trajectory_csv(res.traj, elbow=elbow)
+            text = trajectory_csv(traj, elbow=elbow)
         else:
             text = simulation_csv(res.sim, elbow=elbow)
         tab.client.send_file_download(f"{what}.csv", text.encode(), save_immediately=True)

@@ -26,7 +26,11 @@ class ViewPanel(Panel):
         )
 
     def show_result(self, res: Any) -> None:
-        self.legend.content = error_legend_html(error_scale_mm(res.sim.err))
+        self.show_scale(error_scale_mm(res.sim.err))
+
+    def show_scale(self, scale_mm: float) -> None:
+        """The legend's red end (a job's: over the samples while the laser is on)."""
+        self.legend.content = error_legend_html(scale_mm)
 
     def arm_out_of_the_way(self) -> None:
         """Hide the arm (a drawing seen from above is under it); the box brings it back."""

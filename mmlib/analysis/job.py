@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,7 +33,7 @@ from mmlib.pipeline import make_split
 from mmlib.stages.contour import Contour
 from mmlib.stages.job_order import Order, Visit, order_job, travel_length
 from mmlib.stages.job_path import JobPath, build_job_path
-from mmlib.stages.knots import auto_knots
+from mmlib.stages.knots import MIN_GAP_M, auto_knots, merge_knots
 from mmlib.stages.micro import Trajectory, plan_trajectory, spot_trajectory
 from mmlib.stages.planner import PlanResult, path_dynamics
 from mmlib.stages.planner_optimal import plan_optimal
@@ -71,6 +72,7 @@ class JobResult:
     sim: SimResult | None = field(default=None, compare=False)
     v_const: float = 0.0
     n_knots: int = 0
+    knots_s: np.ndarray | None = field(default=None, compare=False)  # along the job's P (m)
     part_by_part_s: float = math.nan
     slowdown: SlowDown | None = field(default=None, compare=False)  # timing spot's local dips
     timings_ms: dict[str, float] = field(default_factory=dict, compare=False)
@@ -194,11 +196,14 @@ def plan_job(
     robot: RobotParams | None = None,
     *,
     order: Order | str = Order.AUTO,
+    knots: Mapping[int, Sequence[float]] | None = None,
     progress: Progress | None = None,
     cancel: Cancel | None = None,
 ) -> JobResult:
     """Plan and simulate the job (see the module docstring). Bad contours raise JobError; a plan
-    that fails is a result with a status and a message."""
+    that fails is a result with a status and a message. ``knots``: for a contour index, its own
+    knots (arc lengths along the drawn contour, as a one-contour design has them), used along
+    that contour instead of the automatic ones (the transitions keep theirs)."""
     base = robot or RobotParams()
     rb = params.robot(base)
     ctl = Control(progress, cancel)
@@ -221,17 +226,19 @@ def plan_job(
     sub = [contours[k] for k in keep]
     visits = [Visit(keep[v.index], v.entry_s, v.reverse) for v in order_job(sub, order)]
     tm["order"] = (time.perf_counter() - ta) * 1e3
-    res = _Job(contours, visits, params, rb, ctl, tuple(notes)).run(tm)
+    res = _Job(contours, visits, params, rb, ctl, tuple(notes), dict(knots or {})).run(tm)
     tm["total"] = (time.perf_counter() - t0) * 1e3
     res = dataclasses.replace(res, timings_ms=tm)
     return dataclasses.replace(res, summary=job_summary(res, params, rb))
 
 
 class _Job:
-    def __init__(self, contours, visits, params: Params, robot: RobotParams, ctl: Control, notes):
+    def __init__(self, contours, visits, params: Params, robot: RobotParams, ctl: Control, notes,
+                 knots: dict[int, Sequence[float]]):  # fmt: skip
         self.contours, self.visits, self.p, self.robot, self.ctl = (
             contours, visits, params, robot, ctl)  # fmt: skip
         self.notes = notes
+        self.knots = knots
 
     def result(self, status: str, message: str, **parts: Any) -> JobResult:
         return JobResult(status, message, tuple(self.contours), tuple(self.visits), self.notes,
@@ -265,6 +272,8 @@ class _Job:
         field = min(robot.micro.field_half_m)
         try:
             knots = auto_knots(P, field, spacing_m=p.knot_spacing_m)
+            for i, ks in self.knots.items():
+                knots = with_contour_knots(knots, jp, self.contours, self.visits, i, ks)
             spline, path, fc = self._split(P, knots)
             for _ in range(FIELD_REFINE_ROUNDS):  # knots added where the micro would leave
                 if fc is None or fc.ok:
@@ -340,13 +349,70 @@ class _Job:
                        f"over the tolerance of {p.error_tol_m * 1e3:g} mm: lower the speed or "
                        "add knots")  # fmt: skip
         return self.result(status, message, path=jp, plan=plan, traj=traj, sim=sim,
-                           v_const=v_level, n_knots=len(spline.S), part_by_part_s=pbp,
+                           v_const=v_level, n_knots=len(spline.S), knots_s=knots,
+                           part_by_part_s=pbp,
                            slowdown=slow)  # fmt: skip
 
 
 def _less(p: Params) -> str:
     m = p.field_margin_m
     return f" less the {m * 1e3:.2f} mm margin" if m > 0 else ""
+
+
+# --- a contour's own knots inside the job's P ------------------------------------------------------
+def _span(jp: JobPath, visits, i: int) -> tuple[float, float, Visit] | None:
+    """Where contour i is marked along P (start, end) and its visit (None: not marked)."""
+    k = np.flatnonzero(jp.on & (jp.ids == i))
+    v = next((v for v in visits if v.index == i), None)
+    return None if len(k) == 0 or v is None else (float(jp.starts[k[0]]), float(jp.ends[k[0]]), v)
+
+
+def _to_job(c: Contour, v: Visit, a: float, b: float, s: np.ndarray) -> np.ndarray:
+    """Arc lengths along drawn contour c → along P (marked from v's entry, either way)."""
+    L = c.length
+    if c.closed:
+        local = (v.entry_s - s) % L if v.reverse else (s - v.entry_s) % L
+    else:
+        local = L - s if v.reverse else s
+    return a + local * (b - a) / L
+
+
+def _from_job(c: Contour, v: Visit, a: float, b: float, sp: np.ndarray) -> np.ndarray:
+    """Arc lengths along P inside contour c's span → along the drawn contour."""
+    L = c.length
+    local = (sp - a) * L / (b - a)
+    if c.closed:
+        return (v.entry_s - local) % L if v.reverse else (v.entry_s + local) % L
+    return L - local if v.reverse else local
+
+
+def with_contour_knots(knots_P, jp: JobPath, contours, visits, i: int, ks) -> np.ndarray:
+    """P's knots with the inside of contour i's span holding the interior knots of ``ks`` (arc
+    lengths along the drawn contour, its ends first and last: in a job a contour's ends are
+    where the drawing starts it, not where it is entered); the rest of P keeps its knots."""
+    sp = _span(jp, visits, i)
+    k = np.asarray(knots_P, dtype=float)
+    if sp is None:
+        return k
+    a, b, v = sp
+    mapped = _to_job(contours[i], v, a, b, np.asarray(ks, dtype=float)[1:-1])
+    mapped = mapped[(mapped > a + MIN_GAP_M) & (mapped < b - MIN_GAP_M)]
+    keep = k[(k <= a + MIN_GAP_M) | (k >= b - MIN_GAP_M)]
+    return merge_knots(np.concatenate([keep, mapped]), jp.contour.length)
+
+
+def contour_knots(res: JobResult, i: int) -> np.ndarray | None:
+    """The knots the job used along contour i, as arc lengths along the drawn contour (ends
+    included, as a one-contour design has them); None when the job has none for it."""
+    if res.path is None or res.knots_s is None or not 0 <= i < len(res.contours):
+        return None
+    sp = _span(res.path, res.visits, i)
+    if sp is None:
+        return None
+    a, b, v = sp
+    c = res.contours[i]
+    k = res.knots_s[(res.knots_s > a + MIN_GAP_M) & (res.knots_s < b - MIN_GAP_M)]
+    return merge_knots(_from_job(c, v, a, b, k), c.length)
 
 
 def _refined(knots: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:
@@ -477,10 +543,12 @@ __all__ = [
     "Order",
     "Planner",
     "check_contours",
+    "contour_knots",
     "duplicates",
     "job_summary",
     "overlaps",
     "part_by_part_duration",
     "plan_job",
     "point_to_point",
+    "with_contour_knots",
 ]

@@ -799,6 +799,23 @@ def load_contour(
     ).contour
 
 
+def read_contours(
+    source: str | Path | bytes,
+    *,
+    name: str | None = None,
+    filetype: str | None = None,
+    placement: Placement | None = None,
+    robot=None,
+    drawn_order: bool = False,
+) -> tuple[list[Contour], LoadedContour]:
+    """Every chain of a drawing as :func:`load_contours` gives them, and the loader's report
+    (the placement used for all of them, the notes)."""
+    return _load(
+        source, name, filetype, placement, None, 20_000_000, 200_000, DEFAULT_CHORD_TOL_M, robot,
+        every=True, drawn_order=drawn_order,
+    )  # fmt: skip
+
+
 def load_contours(
     source: str | Path | bytes,
     *,
@@ -844,5 +861,6 @@ __all__ = [
     "load_contour",
     "load_contours",
     "read_contour",
+    "read_contours",
     "save_contour_csv",
 ]

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from mmlib.design import Placement
-from mmlib.io.contour_io import load_contours
+from mmlib.io.contour_io import load_contours, read_contours
 from mmlib.model.params import RobotParams
 from mmlib.stages.contour import Contour, ContourError
 
@@ -57,6 +57,41 @@ def _csv_job(text: str, name: str) -> list[Contour]:
     return out
 
 
+def is_job_csv(data: bytes) -> bool:
+    """True when a CSV's header has a ``contour`` column (a job, not one contour)."""
+    head = data.lstrip()[:4096].decode("utf-8", errors="replace").splitlines()[:1]
+    return bool(head) and "contour" in [h.strip().lower() for h in head[0].split(",")]
+
+
+def job_from_bytes(
+    data: bytes,
+    filename: str,
+    *,
+    placement: Placement | None = None,
+    robot: RobotParams | None = None,
+) -> tuple[list[Contour], Placement | None, tuple[str, ...]]:
+    """The contours of a job held in ``data`` (the bytes of the file ``filename``) as
+    :func:`read_job` reads a file, with the placement used (None for a CSV: the base frame)
+    and the loader's notes."""
+    name = Path(filename).name
+    if Path(filename).suffix.lower() == ".csv":
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise ContourError(f"{name}: cannot read it ({e.__class__.__name__})") from None
+        if placement is not None:
+            raise ContourError(
+                f"{name}: a CSV job is in the arm's base frame: the placement flags apply to "
+                "SVG and DXF drawings"
+            )
+        return _csv_job(text, name), None, ()
+    ext = Path(filename).suffix.lower().lstrip(".")
+    contours, report = read_contours(
+        data, name=name, filetype=ext, placement=placement, robot=robot, drawn_order=True
+    )
+    return contours, report.placement, report.notes
+
+
 def read_job(
     path: str | Path,
     *,
@@ -68,16 +103,11 @@ def read_job(
     p = Path(path)
     if p.suffix.lower() == ".csv":
         try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
+            data = p.read_bytes()
+        except OSError as e:
             raise ContourError(f"{p.name}: cannot read it ({e.__class__.__name__})") from None
-        if placement is not None:
-            raise ContourError(
-                f"{p.name}: a CSV job is in the arm's base frame: the placement flags apply to "
-                "SVG and DXF drawings"
-            )
-        return _csv_job(text, p.name)
+        return job_from_bytes(data, p.name, placement=placement)[0]
     return load_contours(p, placement=placement, robot=robot, as_drawn=as_drawn, drawn_order=True)
 
 
-__all__ = ["read_job"]
+__all__ = ["is_job_csv", "job_from_bytes", "read_job"]

@@ -177,6 +177,11 @@ def _merge(s: np.ndarray, L: float, gap: float) -> np.ndarray:
     return np.asarray(out)
 
 
+def merge_knots(s, length_m: float, gap_m: float = MIN_GAP_M) -> np.ndarray:
+    """Knots sorted, 0 and ``length_m`` the ends, none closer than ``gap_m`` to another."""
+    return _merge(np.asarray(s, dtype=float), float(length_m), gap_m)
+
+
 def _minimal(contour: Contour) -> np.ndarray:
     L = contour.length
     return np.array([0.0, L / 3, 2 * L / 3, L]) if contour.closed else np.array([0.0, L])

@@ -1,0 +1,169 @@
+"""The Job panel: a drawing with several contours is a laser job (``mmlib job``,
+:mod:`mmlib.analysis.job`): its order (auto or drawn), the contour the Knots panel edits, and the
+job's figures (time, laser-on share, the part-by-part baseline, the worst error while marking)."""
+
+from __future__ import annotations
+
+import html
+from dataclasses import dataclass, field
+from typing import Any
+
+from mmlib.stages.contour import Contour
+from mmlib.stages.job_order import Order
+
+from .base import Panel, Tab, table_rows
+
+NOT_A_JOB = "One contour: not a job. A drawing with several contours (SVG, DXF, or a CSV with a " \
+    "`contour` column) is planned as one job."  # fmt: skip
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """A job in the designer: the drawing's contours, the order asked for, the contour whose
+    knots the Knots panel edits, and the knots set by hand (contour index → arc lengths along
+    it; the others keep the job's automatic knots)."""
+
+    contours: tuple[Contour, ...] = field(compare=False)
+    order: str = Order.AUTO.value
+    selected: int = 0
+    knots: tuple[tuple[int, tuple[float, ...]], ...] = ()
+
+    def knots_by_contour(self) -> dict[int, tuple[float, ...]]:
+        return dict(self.knots)
+
+    def with_knots(self, i: int, ks: Any) -> JobSpec:
+        """With contour i's hand-set knots (None: back to automatic)."""
+        d = self.knots_by_contour()
+        if ks is None:
+            d.pop(i, None)
+        else:
+            d[i] = tuple(float(v) for v in ks)
+        return JobSpec(self.contours, self.order, self.selected, tuple(sorted(d.items())))
+
+
+def contour_option(i: int) -> str:
+    return f"contour {i}"
+
+
+def job_html(s: dict | None, n_contours: int = 0) -> str:
+    """The job's figures; its data-* attributes are what the browser tests read."""
+    if s is None:
+        return f'<div id="mm-job" data-n-contours="{n_contours}"></div>'
+
+    def f(key: str) -> str:
+        v = s.get(key)
+        return "" if v is None else str(v)
+
+    share = s.get("laser_on_fraction")
+    dur, pbp = s.get("duration_s"), s.get("part_by_part_duration_s")
+    rows = [
+        ("order", " → ".join(str(i) for i in s.get("order") or []) + f" ({s.get('job_order')})"),
+        ("job time", "—" if dur is None else f"{dur:.3f} s"),
+        ("laser on", "—" if share is None else f"{share * 100:.1f} %"),
+        ("part by part", "—" if pbp is None else f"{pbp:.3f} s"),
+        ("worst error while marking",
+         "—" if s.get("max_err_mm") is None else f"{s['max_err_mm']:.4f} mm"),
+    ]  # fmt: skip
+    body = "".join(
+        f"<tr><td>{html.escape(k)}</td><td><b>{html.escape(v)}</b></td></tr>" for k, v in rows
+    )
+    return (
+        f'<div id="mm-job" data-n-contours="{s.get("n_contours")}" data-order="{f("job_order")}" '
+        f'data-sequence="{",".join(str(i) for i in s.get("order") or [])}" '
+        f'data-duration-s="{f("duration_s")}" data-laser-on="{f("laser_on_fraction")}" '
+        f'data-part-by-part-s="{f("part_by_part_duration_s")}" '
+        f'data-max-err-mm="{f("max_err_mm")}" data-status="{html.escape(f("status"))}" '
+        f'style="font-size:0.85em;padding:2px 8px"><table>{body}</table></div>'
+    )
+
+
+def job_markdown(s: dict) -> str:
+    """The Summary folder's table for a job (the job summary of docs/interfaces.md)."""
+
+    def f(v: Any, nd: int = 4) -> str:
+        if v is None:
+            return "—"
+        if isinstance(v, float):
+            return f"{v:.{nd}f}"
+        if isinstance(v, list):
+            return ", ".join(f(x, nd) for x in v)
+        return str(v)
+
+    rows = [
+        ("status", s.get("status")),
+        ("contours", f"{s.get('n_contours')} of {s.get('n_contours_drawn')} drawn"),
+        ("order", s.get("order")),
+        ("duration (s)", s.get("duration_s")),
+        ("marking (s)", s.get("marking_s")),
+        ("travel (s)", s.get("travel_s")),
+        ("laser on", None if s.get("laser_on_fraction") is None
+         else f"{s['laser_on_fraction'] * 100:.1f} %"),
+        ("part by part (s)", s.get("part_by_part_duration_s")),
+        ("max error while marking (mm)", s.get("max_err_mm")),
+        ("rms error while marking (mm)", s.get("rms_err_mm")),
+        ("max error in travel (mm)", s.get("max_err_travel_mm")),
+        ("error tolerance (mm)", s.get("error_tol_mm")),
+        ("marking speed (m/s)", s.get("v_const_m_s")),
+        ("max micro offset (mm)", s.get("max_micro_offset_mm")),
+        ("max abs τ (N·m)", s.get("max_abs_tau_Nm")),
+        ("knots", s.get("n_knots")),
+        ("travel length (m)", s.get("travel_length_m")),
+        ("compute (ms)", (s.get("timings_ms") or {}).get("total")),
+    ]  # fmt: skip
+    return "| | |\n|---|---|\n" + table_rows([(k, f(v)) for k, v in rows])
+
+
+class JobPanel(Panel):
+    """The "Job" folder. The tab holds the job in force (``tab.job``) and re-plans it."""
+
+    def __init__(self, tab: Tab) -> None:
+        super().__init__(tab)
+        gui = tab.client.gui
+        self.info = gui.add_markdown(NOT_A_JOB)
+        self.order = gui.add_dropdown(
+            "Order",
+            tuple(o.value for o in Order),
+            initial_value=Order.AUTO.value,
+            hint="auto: short travel, every contour inside another marked before it; drawn: "
+            "the drawing's order (mmlib job --order)",
+        )
+        self.contour = gui.add_dropdown(
+            "Contour for knots",
+            (contour_option(0),),
+            hint="the contour the Knots panel shows and edits (the job is planned again after "
+            "an edit)",
+        )
+        self.figures = gui.add_html(job_html(None))
+        self.order.on_update(tab.guard(lambda _e: self._on_order()))
+        self.contour.on_update(tab.guard(lambda _e: self._on_contour()))
+        self.job_changed(None)
+
+    def _on_order(self) -> None:
+        self.tab.set_job_order(str(self.order.value))
+
+    def _on_contour(self) -> None:
+        value = str(self.contour.value)
+        if value.startswith("contour "):
+            self.tab.select_contour(int(value.split()[1]))
+
+    def job_changed(self, job: JobSpec | None) -> None:
+        """Show the job in force (None: one contour, the job's inputs hidden)."""
+        with self.tab.sync():
+            is_job = job is not None
+            self.order.visible = self.contour.visible = is_job
+            if job is None:
+                self.info.content = NOT_A_JOB
+                self.figures.content = job_html(None)
+                return
+            self.info.content = (
+                f"A job of **{len(job.contours)} contours**: numbered in the 3D view in the order "
+                "they are marked, the laser-off travel dashed."
+            )
+            opts = tuple(contour_option(i) for i in range(len(job.contours)))
+            if tuple(self.contour.options) != opts:
+                self.contour.options = opts
+            self.contour.value = contour_option(job.selected)
+            self.order.value = job.order
+
+    def show_job(self, summary: dict) -> None:
+        self.figures.content = job_html(summary)

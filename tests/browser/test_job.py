@@ -1,0 +1,190 @@
+"""A drawing of several contours is a laser job in the designer (the Job panel, mmlib job's
+plan): uploaded, its figures shown, the order switched, the export equal to mmlib job's CSV
+column by column, a knot edited on one contour, a bad drawing refused naming the contour, and
+the spans over the tolerance marked in 3D. One server and one tab for the module."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mmdesigner.scene import TOL_MARK_NAME
+
+from .harness import choose, idle, only_tab, status, wait_result, wait_until
+
+pytestmark = pytest.mark.browser
+
+# our own fixture: a plate with a hole, a triangle and a tab (mm); the hole lies inside the plate
+PLATE_SVG = b"""<svg xmlns="http://www.w3.org/2000/svg" width="120mm" height="60mm"
+ viewBox="0 0 120 60">
+  <rect x="5" y="5" width="50" height="40" fill="none" stroke="black"/>
+  <path d="M 80 10 L 110 10 L 95 40 Z" fill="none" stroke="black"/>
+  <circle cx="30" cy="25" r="8" fill="none" stroke="black"/>
+  <rect x="70" y="45" width="15" height="10" fill="none" stroke="black"/>
+</svg>"""
+# two squares 2.5 m apart: placed together, one of them is out of the arm's reach
+FAR_SVG = b"""<svg xmlns="http://www.w3.org/2000/svg" width="2600mm" height="20mm"
+ viewBox="0 0 2600 20">
+  <rect x="0" y="0" width="20" height="20" fill="none" stroke="black"/>
+  <rect x="2580" y="0" width="20" height="20" fill="none" stroke="black"/>
+</svg>"""
+
+
+def upload(page, name: str, data: bytes) -> None:
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": name, "mimeType": "image/svg+xml", "buffer": data}]
+    )
+
+
+def job_figures(page) -> dict[str, str]:
+    return page.eval_on_selector("#mm-job", "e => Object.assign({}, e.dataset)")
+
+
+@pytest.fixture(scope="module")
+def cli(tmp_path_factory):
+    """mmlib job's output per order, run once each."""
+    done: dict[str, tuple[str, dict]] = {}
+    tmp = tmp_path_factory.mktemp("job")
+
+    def get(order: str) -> tuple[str, dict]:
+        if order not in done:
+            done[order] = mmlib_job(tmp, order)
+        return done[order]
+
+    return get
+
+
+def mmlib_job(tmp_path, order: str) -> tuple[str, dict]:
+    """mmlib job's trajectory CSV and summary for the fixture (default placement, as uploaded)."""
+    drawing = tmp_path / "plate.svg"
+    drawing.write_bytes(PLATE_SVG)
+    out, summ = tmp_path / f"job_{order}.csv", tmp_path / f"job_{order}.json"
+    cmd = [sys.executable, "-m", "mmlib.cli", "job", str(drawing), "--order", order, "--quiet",
+           "--out", str(out), "--summary", str(summ)]  # fmt: skip
+    subprocess.run(cmd, check=True, timeout=300)
+    return out.read_text(), json.loads(summ.read_text())
+
+
+def param_input(page, label: str):
+    """The input of a parameter, its folder opened (found from its label's row)."""
+    loc = page.locator(
+        f"xpath=//label[normalize-space(.)='{label}']/ancestor::div[.//input][1]//input"
+    )
+    for _ in range(4):
+        if loc.count() and loc.first.evaluate("e => !e.closest('[inert]')"):
+            return loc.first  # (a closed folder's inputs are inert)
+        page.get_by_text("Parameters", exact=True).first.click()
+        page.wait_for_timeout(700)
+    raise AssertionError(f"no visible input labelled {label!r}")
+
+
+def columns(text: str) -> tuple[list[str], list[list[str]]]:
+    rows = [r for r in csv.reader(io.StringIO(text)) if r]
+    return rows[0], [list(c) for c in zip(*rows[1:], strict=True)]
+
+
+@pytest.fixture(scope="module")
+def job_page(page, server):
+    before = status(page)
+    upload(page, "plate.svg", PLATE_SVG)
+    wait_result(page, int(before["gen"]), timeout_ms=120_000)
+    idle(only_tab(server))
+    return page
+
+
+def test_upload_is_a_job_with_its_figures(job_page, server, cli):
+    tab = only_tab(server)
+    assert tab.job is not None and len(tab.job.contours) == 4
+    fig = job_figures(job_page)
+    _, want = cli("auto")
+    assert fig["nContours"] == "4" and fig["order"] == "auto"
+    assert fig["sequence"] == ",".join(map(str, want["order"]))  # the hole (2) before its plate
+    assert float(fig["durationS"]) == pytest.approx(want["duration_s"], abs=1e-9)
+    assert float(fig["laserOn"]) == pytest.approx(want["laser_on_fraction"], abs=1e-9)
+    assert 0.5 < float(fig["laserOn"]) < 1.0
+    assert float(fig["partByPartS"]) == pytest.approx(want["part_by_part_duration_s"], abs=1e-9)
+    assert float(fig["maxErrMm"]) == pytest.approx(want["max_err_mm"], abs=1e-9)
+    st = status(job_page)
+    assert st["status"] in ("ok", "tolerance") and st["maxErrMm"] == fig["maxErrMm"]
+    # the 3D view: a number at each contour's entry, dashed travel, the spot only while marking
+    sc = tab.scene
+    wait_until(lambda: "/design/job/travel" in sc.job_node_names, 30, "the dashed travel")
+    assert sorted(n for n in sc.job_node_names if n.startswith("/design/job/n")) == [
+        f"/design/job/n{k}" for k in range(4)
+    ]
+    jr = tab.shown_job()
+    on = jr.traj.laser_on > 0
+    spot = sc._spot_path.points[:, 0, :2]  # each segment's first point
+    travel = jr.sim.spot[~on]
+    gap = np.min(np.linalg.norm(travel[::50, None, :] - spot[None, :, :], axis=2), axis=1)
+    assert np.max(gap) > 2e-3  # somewhere on the travel no spot segment is drawn
+
+
+def test_export_equals_mmlib_job_column_by_column(job_page, server, cli):
+    cli_text, _ = cli("auto")
+    with job_page.expect_download(timeout=60_000) as d:
+        job_page.get_by_role("button", name="Export trajectory CSV").click()
+    got_head, got = columns(Path(d.value.path()).read_text())
+    want_head, want = columns(cli_text)
+    assert got_head == want_head and got_head[-3:] == ["contour_id", "laser_on", "power_rel"]
+    for name, a, b in zip(want_head, got, want, strict=True):
+        assert a == b, f"column {name} differs from mmlib job's"
+
+
+def test_switching_the_order_changes_the_time(job_page, server, cli):
+    auto = job_figures(job_page)
+    before = status(job_page)
+    choose(job_page, "Order", "drawn")
+    wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    drawn = job_figures(job_page)
+    _, want = cli("drawn")
+    assert drawn["order"] == "drawn" and drawn["sequence"] == "0,1,2,3"
+    assert float(drawn["durationS"]) == pytest.approx(want["duration_s"], abs=1e-9)
+    assert abs(float(drawn["durationS"]) - float(auto["durationS"])) > 1e-3
+
+
+def test_a_knot_edited_on_one_contour_replans_the_job(job_page, server):
+    tab = only_tab(server)
+    choose(job_page, "Contour for knots", "contour 1")
+    wait_until(lambda: tab.job.selected == 1 and tab.state.knots_s is not None, 30, "contour 1")
+    assert tab.state.contour is tab.job.contours[1]
+    before = status(job_page)
+    job_page.get_by_role("button", name="Add knot").click()
+    after = wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    assert int(after["nKnots"]) == int(before["nKnots"]) + 1
+    assert 1 in tab.job.knots_by_contour() and tab.shown_job() is not None
+
+
+def test_a_contour_out_of_reach_is_refused_naming_it(job_page, server):
+    tab = only_tab(server)
+    job = tab.job
+    upload(job_page, "far.svg", FAR_SVG)
+    note = job_page.get_by_text("far.svg: contour", exact=False).first
+    note.wait_for(state="visible", timeout=30_000)
+    assert "reach" in note.inner_text() or "radius" in note.inner_text()
+    assert tab.job is job  # the job in force stays
+
+
+def test_over_tolerance_is_marked_in_3d(job_page, server):
+    tab = only_tab(server)
+    before = status(job_page)
+    inp = param_input(job_page, "Spot error tolerance (mm)")
+    inp.fill("0.005")
+    inp.press("Enter")
+    st = wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    assert st["status"] == "tolerance" and "over tolerance" in st["text"]
+    assert "over the tolerance" in st["text"]
+    wait_until(lambda: tab.scene.tol_marks is not None, 30, "the over-tolerance marks")
+    assert len(tab.scene.tol_spans) >= 1
+    job_page.wait_for_function(  # the browser holds the node
+        "n => { const m = window.__viserMutable; return m && m.nodeRefFromName && "
+        "m.nodeRefFromName[n] !== undefined; }",
+        arg=TOL_MARK_NAME,
+        timeout=30_000,
+    )

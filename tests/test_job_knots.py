@@ -1,0 +1,67 @@
+"""A job's contour with its own knots (the designer's Knots panel on one contour of a job), and a
+job read from a file's bytes as from the file."""
+
+import numpy as np
+import pytest
+
+from mmlib.analysis.job import contour_knots, plan_job
+from mmlib.design import Params
+from mmlib.io.job_io import is_job_csv, job_from_bytes, read_job
+from mmlib.stages.contour import Contour
+
+SVG = b"""<svg xmlns="http://www.w3.org/2000/svg" width="90mm" height="40mm" viewBox="0 0 90 40">
+<rect x="2" y="2" width="30" height="30" fill="none" stroke="black"/>
+<path d="M 50 5 L 85 5 L 70 35 Z" fill="none" stroke="black"/></svg>"""
+
+
+def rect(x, y, w, h):
+    return Contour(np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]]), closed=True)
+
+
+@pytest.fixture(scope="module")
+def planned(robot):
+    cs = [rect(0.95, 0.0, 0.04, 0.03), rect(0.85, -0.02, 0.05, 0.04), rect(0.90, 0.06, 0.03, 0.03)]
+    p = Params.defaults(robot)
+    return cs, p, plan_job(cs, p, robot)
+
+
+def test_a_contours_own_knots_back_give_the_same_job(planned, robot):
+    cs, p, res = planned
+    assert res.status == "ok" and res.knots_s is not None
+    ks = contour_knots(res, 1)
+    assert ks[0] == 0.0 and ks[-1] == pytest.approx(cs[1].length) and np.all(np.diff(ks) > 0)
+    again = plan_job(cs, p, robot, knots={1: ks})
+    np.testing.assert_allclose(again.knots_s, res.knots_s, atol=1e-12)
+    assert again.summary["duration_s"] == res.summary["duration_s"]
+
+
+def test_a_moved_knot_is_where_the_job_puts_a_knot(planned, robot):
+    cs, p, res = planned
+    ks = contour_knots(res, 1).copy()
+    i = len(ks) // 2
+    ks[i] = 0.5 * (ks[i] + ks[i + 1])  # moved halfway to its next neighbour
+    moved = plan_job(cs, p, robot, knots={1: ks})
+    assert moved.status in ("ok", "tolerance")
+    back = contour_knots(moved, 1)
+    assert np.min(np.abs(back - ks[i])) < 1e-9  # the job uses it
+    assert not np.allclose(moved.knots_s, res.knots_s)
+    assert moved.summary["duration_s"] != res.summary["duration_s"]
+    outside = [k for k in res.knots_s if not moved.path.laser(np.array([k]))[0]]
+    assert all(np.min(np.abs(moved.knots_s - k)) < 1e-12 for k in outside)  # travel unchanged
+
+
+def test_a_job_from_bytes_is_the_job_from_the_file(tmp_path, robot):
+    svg = tmp_path / "two.svg"
+    svg.write_bytes(SVG)
+    got, pl, notes = job_from_bytes(SVG, "two.svg", robot=robot)
+    want = read_job(svg, robot=robot)
+    assert len(got) == len(want) == 2 and pl is not None and pl.offset_m is not None
+    assert all(np.array_equal(a.points, b.points) for a, b in zip(got, want, strict=True))
+    assert any("placed" in n for n in notes)
+    text = "x_mm,y_mm,contour\n900,0,a\n920,0,a\n920,20,a\n900,0,a\n950,0,b\n970,10,b\n"
+    (tmp_path / "j.csv").write_text(text)
+    assert is_job_csv(text.encode()) and not is_job_csv(b"x_mm,y_mm\n1,2\n")
+    got_csv, pl_csv, _ = job_from_bytes(text.encode(), "j.csv")
+    want_csv = read_job(tmp_path / "j.csv")
+    assert pl_csv is None and [c.closed for c in got_csv] == [True, False]
+    assert all(np.array_equal(a.points, b.points) for a, b in zip(got_csv, want_csv, strict=True))
