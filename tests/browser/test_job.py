@@ -8,13 +8,14 @@ from __future__ import annotations
 import csv
 import io
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from mmdesigner.panels.contour import DEFAULT_CONTOUR
 from mmdesigner.scene import TOL_MARK_NAME
+
+from mmlib.cli.main import main
 
 from .harness import choose, idle, only_tab, status, wait_result, wait_until
 
@@ -65,9 +66,9 @@ def mmlib_job(tmp_path, order: str) -> tuple[str, dict]:
     drawing = tmp_path / "plate.svg"
     drawing.write_bytes(PLATE_SVG)
     out, summ = tmp_path / f"job_{order}.csv", tmp_path / f"job_{order}.json"
-    cmd = [sys.executable, "-m", "mmlib.cli", "job", str(drawing), "--order", order, "--quiet",
-           "--out", str(out), "--summary", str(summ)]  # fmt: skip
-    subprocess.run(cmd, check=True, timeout=300)
+    argv = ["job", str(drawing), "--order", order, "--quiet", "--out", str(out), "--summary",
+            str(summ)]  # fmt: skip
+    assert main(argv) == 0
     return out.read_text(), json.loads(summ.read_text())
 
 
@@ -182,9 +183,32 @@ def test_over_tolerance_is_marked_in_3d(job_page, server):
     assert "over the tolerance" in st["text"]
     wait_until(lambda: tab.scene.tol_marks is not None, 30, "the over-tolerance marks")
     assert len(tab.scene.tol_spans) >= 1
-    job_page.wait_for_function(  # the browser holds the node
+    in_browser(job_page)
+
+
+def in_browser(page) -> None:
+    page.wait_for_function(  # the browser holds the marks' node
         "n => { const m = window.__viserMutable; return m && m.nodeRefFromName && "
         "m.nodeRefFromName[n] !== undefined; }",
         arg=TOL_MARK_NAME,
         timeout=30_000,
     )
+
+
+def test_one_contour_over_tolerance_is_marked_too(job_page, server):
+    """Back to one contour (the reference, under the tolerance of 0.005 mm set above): a design
+    as before, its over-tolerance spans marked."""
+    tab = only_tab(server)
+    before = status(job_page)
+    choose(job_page, "Example", DEFAULT_CONTOUR.name)
+    st = wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    assert tab.job is None and tab.shown_job() is None
+    assert st["status"] == "tolerance" and float(st["maxErrMm"]) > 0.005
+    assert "/design/job/travel" not in tab.scene.job_node_names
+    wait_until(lambda: tab.scene.tol_marks is not None, 30, "the over-tolerance marks")
+    res = tab.shown_result()
+    assert [list(x) for x in tab.scene.tol_spans] == [
+        [pytest.approx(a, abs=1e-6), pytest.approx(b, abs=1e-6)]
+        for a, b in res.summary["over_tolerance_s_m"]
+    ]
+    in_browser(job_page)
