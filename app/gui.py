@@ -361,6 +361,7 @@ class DesignerTab:
         self.scene.show_job_contours(job.contours, i)
         self.knots_panel.design_changed()
         self.job_panel.job_changed(self.job)
+        self.contour_panel.design_changed(show_placement=False)
 
     def design_loaded(self, st: Design, *, example: bool = False) -> None:
         """A design file replaces the whole design (its knots and parameters too)."""

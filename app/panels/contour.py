@@ -49,11 +49,18 @@ def load_source(data: bytes, filename: str, placement: Placement | None, robot: 
     return lc.contour, lc.placement, ext, lc.notes
 
 
-def contour_label(st: Any, example: bool = False) -> str:
+def contour_label(st: Any, example: bool = False, job: Any = None) -> str:
     """What the design is running on: the Example dropdown keeps its last choice after an upload,
     a drawing or a loaded design, so the name and size are shown here (``example``: an SVG or DXF
-    picked from the examples, whose source kind is the file type)."""
+    picked from the examples, whose source kind is the file type; ``job``: the JobSpec of a
+    drawing of several contours)."""
     c, src = st.contour, st.source
+    if job is not None:
+        total = sum(k.length for k in job.contours) * 1e3
+        return (
+            f"Job: **{html.escape(src.filename or 'drawing')}** (uploaded; {len(job.contours)} "
+            f"contours, {total:.1f} mm; contour {job.selected} in the Knots panel)"
+        )
     kinds = {"asset": "example", "csv": "uploaded", "svg": "uploaded", "dxf": "uploaded",
              "drawn": "drawn", "design": "from a design file"}  # fmt: skip
     where = "example" if example else kinds.get(src.kind, src.kind)
@@ -209,7 +216,7 @@ class ContourPanel(Panel):
         """Show the contour in force (its label, the placement inputs of a drawing)."""
         st = self.tab.state
         with self.tab.sync():
-            self.contour_info.content = contour_label(st, self.from_example)
+            self.contour_info.content = contour_label(st, self.from_example, self.tab.job)
             if not self.from_example and self.example.value != NO_EXAMPLE:
                 # so that any example, the one named before too, can be picked again
                 self.example.options = [NO_EXAMPLE, *(p.name for p in example_files())]

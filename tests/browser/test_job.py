@@ -212,3 +212,20 @@ def test_one_contour_over_tolerance_is_marked_too(job_page, server):
         for a, b in res.summary["over_tolerance_s_m"]
     ]
     in_browser(job_page)
+
+
+def test_a_csv_with_a_contour_column_is_a_job(job_page, server):
+    """Three squares in the base frame (mm), rows of a contour together: a job of three."""
+    rows = ["x_mm,y_mm,contour"]
+    for k, (x, y) in enumerate(((900, -40), (940, -40), (920, 10))):
+        sq = [(x, y), (x + 25, y), (x + 25, y + 25), (x, y + 25), (x, y)]
+        rows += [f"{px},{py},{k}" for px, py in sq]
+    before = status(job_page)
+    job_page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "squares.csv", "mimeType": "text/csv", "buffer": "\n".join(rows).encode()}]
+    )
+    wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    tab = only_tab(server)
+    assert tab.job is not None and len(tab.job.contours) == 3
+    assert job_figures(job_page)["nContours"] == "3"
+    assert tab.shown_job() is not None and tab.shown_job().summary["n_contours"] == 3
