@@ -207,10 +207,11 @@ def test_the_thread_fires_after_a_real_pause_and_stops_on_close():
     fired = threading.Event()
     times: list[float] = []
     t0 = time.monotonic()
+    last_key = t0
     for _ in range(4):  # four keys 30 ms apart: the pause counts from the last one
         settle.typed("f", lambda: lambda: (times.append(time.monotonic()), fired.set()))
+        last_key = time.monotonic()  # (taken after the key: a busy machine sleeps longer)
         time.sleep(0.03)
-    last_key = time.monotonic() - 0.03
     assert fired.wait(2.0)
     assert len(times) == 1 and times[0] - last_key >= 0.1 - 0.01 and times[0] - t0 < 2.0
     thread = settle._thread

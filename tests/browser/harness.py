@@ -23,7 +23,7 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--no-first-run",
 ]
-READY_TIMEOUT_MS = 60_000
+READY_TIMEOUT_MS = 90_000  # a new tab's first result on a busy 2-core machine
 
 
 @contextlib.contextmanager
