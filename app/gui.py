@@ -217,9 +217,9 @@ class DesignerTab:
         a checkbox or a dropdown), or raises; a refused value is named once the input is quiet,
         and ``restore()`` (default: the value in force) goes back into the input."""
 
-        def focused() -> None:
+        def focused() -> Any:
             self.on_focus()
-            apply()
+            return apply()  # (an action to run once the typing pauses, see mmdesigner.settle)
 
         return self.settle.field(
             key,

@@ -17,7 +17,16 @@ import psutil
 import pytest
 from mmdesigner.panels.knots import KNOT_POSITION
 
-from .harness import number_input, only_tab, open_tab, set_number, status, wait_result, wait_until
+from .harness import (
+    idle,
+    number_input,
+    only_tab,
+    open_tab,
+    set_number,
+    status,
+    wait_result,
+    wait_until,
+)
 
 pytestmark = pytest.mark.browser
 
@@ -182,12 +191,16 @@ def test_tab_closed_mid_computation_and_a_reconnect(server, browser, page):
     before = status(page)
     page.get_by_role("button", name="Add knot").click()
     assert wait_result(page, int(before["gen"]))["status"] in ("ok", "field")
-    # a reload is a new connection: the old tab goes, the new one opens on the reference
+    # a reload is a new connection: the old tab goes, the new one opens on the design this
+    # browser kept (issue 12: a reload loses nothing)
     old_id = a.client.client_id
+    length = float(status(page)["lengthM"])
     page.reload()
-    wait_result(page, 0)
     wait_until(lambda: old_id not in server.tabs and len(server.tabs) == 1, what="reconnect")
-    assert abs(float(status(page)["lengthM"]) - 0.730868) < 1e-5
+    new = next(iter(server.tabs.values()))
+    wait_until(lambda: new._restoring.is_set(), 60, "the kept design read")
+    idle(new)
+    assert abs(float(wait_result(page, 0)["lengthM"]) - length) < 1e-9
 
 
 def test_five_tabs_at_once_see_their_own_results(server, browser, page):

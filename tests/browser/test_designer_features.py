@@ -55,10 +55,8 @@ def test_add_remove_and_auto_knots(server, page):
     page.get_by_role("button", name="Remove knot").click()
     page.get_by_text("end", exact=False).first.wait_for(state="visible")
     assert len(tab.state.knots_s) == n0
-    page.wait_for_function(  # an end knot cannot be moved: its input is disabled
-        "() => document.getElementById([...document.querySelectorAll('label')]"
-        ".find(l => l.textContent.trim() === 'Knot s (mm)').htmlFor).disabled"
-    )
+    # an end knot cannot be moved: its input is disabled, in the page
+    wait_until(lambda: number_input(page, KNOT_POSITION).is_disabled(), 30, "the input disabled")
     auto = click_button(page, "Auto-place knots")
     assert int(auto["nKnots"]) == n0 and auto["maxErrMm"] == start["maxErrMm"]
 

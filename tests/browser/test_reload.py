@@ -67,9 +67,11 @@ def test_reload_mid_edit_keeps_contour_knots_and_parameters(server, page):
     page.get_by_text("Design restored", exact=False).first.wait_for(state="visible")
     assert "star.svg" in tab2.contour_panel.contour_info.content
     # New design: the reference example again, and a reload keeps that
-    page.get_by_text("Export", exact=True).first.click()
+    new_design = page.get_by_role("button", name="New design")
+    if not new_design.is_visible():  # its folder (Export) is open unless a test closed it
+        page.get_by_text("Export", exact=True).first.click()
     g = tab2.worker.generation
-    page.get_by_role("button", name="New design").click()
+    new_design.click()
     wait_until(lambda: tab2.worker.generation > g and tab2.state.source.kind == "asset", 30, "new")
     idle(tab2)
     wait_until(lambda: tab2.state.knots_s is not None, 30, "the reference's knots")

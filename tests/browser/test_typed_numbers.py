@@ -13,13 +13,17 @@ parameter in the schema is tested without a line here.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
+import time
+from functools import partial
 
 import numpy as np
 import pytest
 from mmdesigner.dualarm_tab import INPUT_FIELDS
 from mmdesigner.numbers import NumberField, PairField, parse_number
 from mmdesigner.panels.contour import AUTO_OFFSET_LABEL
+from mmdesigner.settle import SETTLE_S
 
 from mmlib.design import DesignError
 
@@ -30,6 +34,43 @@ pytestmark = pytest.mark.browser
 TEXTS = ("1.5e5", "2.5e-1", "-3", "1e9", "abc")
 PASTED = "1.5e5"
 KEY_DELAY_MS = 60
+
+
+class Keys:
+    """When each keystroke reached a tab's settle (server side), to tell a stalled browser."""
+
+    def __init__(self, settle) -> None:
+        self.times: list[float] = []
+        self._settle, real = settle, settle.typed
+
+        def typed(key, handler):
+            self.times.append(time.monotonic())
+            return real(key, handler)
+
+        settle.typed = typed
+
+    def stalled_since(self, t0: float) -> bool:
+        """Two keystrokes after ``t0`` arrived further apart than the pause: the page held them
+        back (software WebGL frames of a second on a busy machine), so a prefix met the pause."""
+        ts = [t for t in self.times if t >= t0]
+        return any(b - a > 0.9 * SETTLE_S for a, b in itertools.pairwise(ts))
+
+    def close(self) -> None:
+        del self._settle.typed
+
+
+def retried(keys: Keys, once, again) -> None:
+    """``once()`` (a typed case), typed again after ``again()`` only when it failed while the
+    browser held keys back longer than the pause, never otherwise (at most twice)."""
+    for attempt in range(3):
+        t0 = time.monotonic()
+        try:
+            once()
+            return
+        except AssertionError:
+            if attempt == 2 or not keys.stalled_since(t0):
+                raise
+            again()
 
 
 class Recorder:
@@ -145,7 +186,8 @@ def check_field(page, tab, rec, key, field, i, text, *, paste=False):
         assert inp.input_value() == text, where
     else:
         assert rec.submitted == [] and tab.state.params == before, where
-        if want is None:
+        if want is None:  # (said by the settle thread once the field is quiet)
+            wait_until(lambda: rec.notes, 10, f"{where}: the refusal said")
             assert len(rec.notes) == 1 and rec.notes[0][2], (where, rec.notes)
             title, body, _ = rec.notes[0]
             spec = tab.params_panel.spec(key)
@@ -177,18 +219,28 @@ def test_every_parameter_field_typed_key_by_key_and_pasted(server, page):
     page.get_by_text("Parameters", exact=True).first.click()
     rec = Recorder(tab, "set_state", tab, tab.worker)
     rec.dry(True)
+    keys = Keys(tab.settle)
     st0 = tab.state
     try:
         fields = number_fields(tab)
         assert len(fields) >= 14, [f.label for _, f, _ in fields]
         for key, field, i in fields:
             for text in TEXTS:
-                check_field(page, tab, rec, key, field, i, text)
+                retried(
+                    keys,
+                    partial(check_field, page, tab, rec, key, field, i, text),
+                    partial(restore_in_force, tab, key, st0),
+                )
                 restore_in_force(tab, key, st0)
-            check_field(page, tab, rec, key, field, i, PASTED, paste=True)
+            retried(
+                keys,
+                partial(check_field, page, tab, rec, key, field, i, PASTED, paste=True),
+                partial(restore_in_force, tab, key, st0),
+            )
             restore_in_force(tab, key, st0)
     finally:
         rec.close()
+        keys.close()
         tab.set_state(tab.state)  # a result again for the tests that follow
         idle(tab)
 
@@ -269,20 +321,26 @@ def test_placement_and_knot_fields_typed_key_by_key_and_pasted(server, page):
     wait_until(lambda: tab.state.knots_s is not None, 60, "the knots placed")
     quiet(tab, tab.settle, tab.worker)
     rec = Recorder(tab, "set_state", tab, tab.worker)  # (a placement's knots come from a run)
+    keys = Keys(tab.settle)
     try:
         for field in [*panel.pl_offset.fields, panel.pl_rot, panel.pl_scale]:
             original = field.text
             for text, paste in CASES:
-                check_placement(page, tab, rec, field, text, paste)
+                retried(
+                    keys,
+                    partial(check_placement, page, tab, rec, field, text, paste),
+                    partial(restore, page, tab, rec, field, original),
+                )
                 restore(page, tab, rec, field, original)
         choose(page, "Example", "paper_fig2.csv")
         wait_until(lambda: tab.state.knots_s is not None and not tab.worker.busy, 60, "knots")
         choose(page, "Knot", "4")
         wait_until(lambda: tab.knots_panel.knot_sel.value == "4", 10, "knot 4 selected")
         for text, paste in CASES:
-            check_knot(page, tab, rec, text, paste)
+            retried(keys, partial(check_knot, page, tab, rec, text, paste), partial(idle, tab))
     finally:
         rec.close()
+        keys.close()
         tab.set_state(tab.state)
         idle(tab)
 
@@ -322,6 +380,7 @@ def test_dual_arm_fields_typed_key_by_key_and_pasted(server, page):
     wait_until(lambda: not da.worker.busy and da._shown is not None, 120, "a dual-arm result")
     rec = Recorder(da, "submit", da.worker, da.worker)
     rec.dry(True)
+    keys = Keys(da.settle)
     try:
         for key, attr in INPUT_FIELDS.items():
             field = getattr(da, key)
@@ -329,8 +388,13 @@ def test_dual_arm_fields_typed_key_by_key_and_pasted(server, page):
                 continue
             original = field.text
             for text, paste in CASES:
-                check_dual(page, da, rec, attr, field, text, paste)
+                retried(
+                    keys,
+                    partial(check_dual, page, da, rec, attr, field, text, paste),
+                    partial(restore, page, da, rec, field, original),
+                )
                 restore(page, da, rec, field, original)
     finally:
         rec.close()
+        keys.close()
         page.get_by_role("tab", name="Macro-micro").click()
