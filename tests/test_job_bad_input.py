@@ -10,18 +10,7 @@ from mmlib.design import Design, Params
 from mmlib.pipeline import run
 from mmlib.stages.contour import Contour
 
-
-def rect(x, y, w, h):
-    return Contour(np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]]), closed=True)
-
-
-def write_csv(path, contours):
-    rows = ["x_mm,y_mm,contour"]
-    for k, c in enumerate(contours):
-        for x, y in c.path_points * 1e3:
-            rows.append(f"{x:.6f},{y:.6f},{k}")
-    path.write_text("\n".join(rows) + "\n")
-    return path
+from .test_job import rect, write_csv
 
 
 def refused(tmp_path, capsys, contours, *extra):
