@@ -155,7 +155,8 @@ def test_cancel_stops_the_runs_and_keeps_those_done(nominal, ref_contour, robot,
     full = monte_carlo(nominal.traj, robot, SimOptions(), ref_contour, **kw)
     np.testing.assert_array_equal(m.factors, full.factors[: m.n_runs])
     np.testing.assert_array_equal(m.max_err_m, full.max_err_m[: m.n_runs])
-    assert wall < full.wall_s
+    if workers == 1:  # (a cluster's start-up, seconds on a busy machine, dominates both walls)
+        assert wall < full.wall_s
 
 
 def test_cancel_before_the_start_runs_nothing(robot, ref_contour):

@@ -10,9 +10,13 @@ pytestmark = pytest.mark.browser
 
 
 def pytest_collection_modifyitems(items):
+    # One xdist group: under `--dist loadgroup` the browser tests run one Chromium at a time on
+    # one worker while the numeric tests use the other core (two software-WebGL Chromiums on a
+    # 2-core machine slowed each other to 1 s frames and made Playwright's waits time out).
     for it in items:
         if "tests/browser" in str(it.fspath):
             it.add_marker(pytest.mark.browser)
+            it.add_marker(pytest.mark.xdist_group("browser"))
 
 
 @pytest.fixture(scope="module")

@@ -101,10 +101,12 @@ def choose(page: Page, label: str, option: str) -> None:
     """Pick a dropdown option (retried: a re-render can close the list before the click)."""
     box = page.get_by_label(label, exact=True)
     opt = page.get_by_role("option", name=option, exact=True)
-    for _ in range(4):
-        box.scroll_into_view_if_needed()
-        box.click()
+    for attempt in range(4):
         try:
+            box.scroll_into_view_if_needed(timeout=10_000)
+            # (after a first miss, no wait for two equal frames: at 1 s per software-WebGL
+            # frame on a busy machine the box can read as moving for the whole timeout)
+            box.click(timeout=10_000, force=attempt > 0)
             opt.click(timeout=3_000)
             return
         except Exception:

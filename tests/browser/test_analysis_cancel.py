@@ -102,19 +102,44 @@ def test_cancel_stops_monte_carlo_and_keeps_the_rest(server, page):
 
 def test_a_new_analysis_stops_the_running_one(server, page):
     tab = only_tab(server)
+    panel = tab.analyses_panel
     idle(tab)
-    wait_until(lambda: not tab.analyses_panel.worker.busy, 30, "no analysis running")
-    start_mc(page, tab)
-    n = tab.analyses_panel.worker.generation
-    t0 = time.perf_counter()
-    page.get_by_role("button", name="Find max speed").click()
-    wait_until(
-        lambda: tab.analyses_panel.worker.generation == n + 1, 10, "the speed search submitted"
-    )
-    wait_until(lambda: not tab.analyses_panel.worker.busy, 30, "the speed search done")
-    took = time.perf_counter() - t0
-    out = tab.analyses_panel.worker.last_result.value
-    assert out.kind == "speed" and out.value.status == "raised"
-    assert took < 8.0, took  # the superseded study did not run its ~100 simulations first
-    expect(page.get_by_role("button", name="Cancel analysis")).to_be_disabled()
-    assert page.get_by_text("Monte Carlo done", exact=True).count() == 0
+    said: list[str] = []
+    real_notify, real_run = tab.notify, panel.run
+    mc_running_at_press: list[bool] = []
+
+    def notify(title, body, *, error=False):
+        said.append(title)
+        real_notify(title, body, error=error)
+
+    def run(kind):
+        if kind == "speed":
+            mc_running_at_press.append(panel.worker.busy)
+        real_run(kind)
+
+    tab.notify, panel.run = notify, run  # (both looked up at each call)
+    try:
+        for _ in range(3):
+            wait_until(lambda: not panel.worker.busy, 60, "no analysis running")
+            said.clear()
+            mc_running_at_press.clear()
+            start_mc(page, tab)
+            n = panel.worker.generation
+            t0 = time.perf_counter()
+            page.get_by_role("button", name="Find max speed").click()
+            wait_until(lambda n=n: panel.worker.generation == n + 1, 10, "the speed search on")
+            wait_until(lambda: not panel.worker.busy, 30, "the speed search done")
+            took = time.perf_counter() - t0
+            if mc_running_at_press == [True]:
+                break
+            # a busy machine held the click back until the study had finished its 100 runs:
+            # nothing was superseded, so try again
+        else:
+            raise AssertionError("the Monte Carlo study always finished before the click came")
+        out = panel.worker.last_result.value
+        assert out.kind == "speed" and out.value.status == "raised"
+        assert took < 8.0, took  # the superseded study did not run its ~100 simulations first
+        expect(page.get_by_role("button", name="Cancel analysis")).to_be_disabled()
+        assert "Monte Carlo done" not in said, said
+    finally:
+        del tab.notify, panel.run

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mmdesigner.gui import SAVED_KEY
+from mmdesigner.gui import SAVED_KEY, DesignerTab
 
 from mmlib.io import design_file
 
@@ -38,7 +38,15 @@ def new_tab(server, old_id: int):
     return only_tab(server)
 
 
-def test_reload_mid_edit_keeps_contour_knots_and_parameters(server, page):
+def test_reload_mid_edit_keeps_contour_knots_and_parameters(server, page, monkeypatch):
+    said: list[str] = []  # every tab's notification titles, the reloaded tabs' too
+    real_notify = DesignerTab.notify
+
+    def notify(self, title, body, *, error=False):
+        said.append(title)
+        real_notify(self, title, body, error=error)
+
+    monkeypatch.setattr(DesignerTab, "notify", notify)
     tab = only_tab(server)
     idle(tab)
     g0 = tab.worker.generation
@@ -64,7 +72,9 @@ def test_reload_mid_edit_keeps_contour_knots_and_parameters(server, page):
     np.testing.assert_array_equal(after.contour.points, before.contour.points)
     assert after.knots_s == before.knots_s and after.knots_s[1] == pytest.approx(s_new)
     assert after.params == before.params
-    page.get_by_text("Design restored", exact=False).first.wait_for(state="visible")
+    # (checked on the server: the notice closes itself after 6 s, which a busy machine can spend
+    # before this line)
+    wait_until(lambda: "Design restored" in said, 10, "the Design restored notice")
     assert "star.svg" in tab2.contour_panel.contour_info.content
     # New design: the reference example again, and a reload keeps that
     new_design = page.get_by_role("button", name="New design")

@@ -155,6 +155,20 @@ def quiet(tab, settle, worker) -> None:
     wait_until(lambda: not worker.busy, 120, "an idle worker")
 
 
+def outcome(tab, rec, submits: bool, said: bool, where: str) -> None:
+    """Wait until the field's pause has had its effect: a submitted design, a notification, or
+    (neither expected) the pause over. The server holds the text a moment before the field's
+    handler starts the pause, so one look at ``pending()`` right after the text arrives can come
+    too early on a busy machine."""
+    if submits:
+        wait_until(lambda: rec.submitted, SETTLE_S + 20, f"{where}: submitted")
+    elif said:
+        wait_until(lambda: rec.notes, SETTLE_S + 20, f"{where}: the refusal said")
+    else:
+        time.sleep(SETTLE_S + 0.2)
+    quiet(tab, tab.settle, tab.worker)
+
+
 def param_value(tab, key: str, i: int | None, text: str):
     """The parameters the core makes of ``text`` typed into field ``key`` (element ``i`` of a
     pair), or the DesignError / ValueError it raises."""
@@ -178,8 +192,8 @@ def check_field(page, tab, rec, key, field, i, text, *, paste=False):
     rec.start()
     inp = type_into(page, field.label, text, paste=paste)
     wait_until(lambda: field.text == text, 10, f"{text!r} on the server")
-    quiet(tab, tab.settle, tab.worker)
     where = f"{field.label} ← {text!r}{' (pasted)' if paste else ''}"
+    outcome(tab, rec, want is not None and want != before, want is None, where)
     if want is not None and want != before:
         assert [s.params for s in rec.submitted] == [want], where  # never a prefix
         assert tab.state.params == want and rec.notes == [], (where, rec.notes)
@@ -260,8 +274,9 @@ def check_placement(page, tab, rec, field, text: str, paste: bool) -> None:
     rec.start()
     inp = type_into(page, field.label, text, paste=paste)
     wait_until(lambda: field.text == text, 10, "the text on the server")
-    quiet(tab, tab.settle, tab.worker)
     where = f"{field.label} ← {text!r}"
+    wait_until(lambda: rec.submitted or rec.notes, SETTLE_S + 20, f"{where}: applied or refused")
+    quiet(tab, tab.settle, tab.worker)
     assert len(rec.submitted) <= 1, where  # never a prefix on the way
     if rec.submitted:  # applied: the placement typed, nothing said
         got = shows(tab.state.placement)
@@ -289,8 +304,10 @@ def check_knot(page, tab, rec, text: str, paste: bool) -> None:
     rec.start()
     type_into(page, kp.knot_s.label, text, paste=paste)
     wait_until(lambda: kp.knot_s.text == text, 10, "the text on the server")
-    quiet(tab, tab.settle, tab.worker)
     where = f"Knot s ← {text!r}"
+    # every case here is said: "abc" refused, the others kept next to a neighbour
+    wait_until(lambda: rec.notes, SETTLE_S + 20, f"{where}: said")
+    quiet(tab, tab.settle, tab.worker)
     assert len(rec.submitted) <= 1, where
     if text == "abc":
         assert rec.submitted == [] and len(rec.notes) == 1, (where, rec.notes)
@@ -354,9 +371,10 @@ def check_dual(page, da, rec, attr: str, field, text: str, paste: bool) -> None:
     rec.start()
     inp = type_into(page, field.label, text, paste=paste)
     wait_until(lambda: field.text == text, 10, "the text on the server")
-    quiet(da, da.settle, da.worker)
     where = f"{field.label} ← {text!r}"
-    if want is not None and getattr(in_force, attr) != parse_number(text):
+    applies = want is not None and getattr(in_force, attr) != parse_number(text)
+    outcome(da, rec, applies, want is None, where)
+    if applies:
         assert rec.submitted == [want] and rec.notes == [], (where, rec.notes)
         assert getattr(da._in_force, attr) == parse_number(text), where
         assert inp.input_value() == text, where
