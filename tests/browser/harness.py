@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import shutil
 import threading
 import time
@@ -11,6 +12,7 @@ from collections.abc import Iterator
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from mmdesigner.main import Designer
 from playwright.sync_api import Browser, Locator, Page, sync_playwright
 from viser.transforms import SO3
@@ -23,6 +25,10 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--no-first-run",
 ]
+# a README picture, made on request (MMDESIGNER_SCREENSHOT=1): its only check is that one came out
+MAKES_A_PICTURE = pytest.mark.skipif(
+    os.environ.get("MMDESIGNER_SCREENSHOT") != "1", reason="makes a README picture"
+)
 READY_TIMEOUT_MS = 90_000  # a new tab's first result on a busy 2-core machine
 
 

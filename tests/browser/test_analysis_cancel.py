@@ -66,16 +66,18 @@ def test_cancel_stops_monte_carlo_and_keeps_the_rest(server, page):
     start_mc(page, tab)
     expect(cancel).to_be_enabled()
     expect(page.get_by_role("button", name="Apply found speed")).to_be_enabled()
-    t0 = time.perf_counter()
     cancel.click()
-    page.get_by_text("Analysis cancelled", exact=True).first.wait_for(
-        state="visible", timeout=10_000
-    )
+    wait_until(lambda: tab.analyses_panel._cancel_t is not None, 30, "the press on the server")
     wait_until(lambda: not tab.analyses_panel.worker.busy, 10, "the analysis thread idle")
-    took = time.perf_counter() - t0
+    # from the press reaching the server (a busy machine's page can hold a click back for
+    # seconds, which is not the analysis's doing) to the thread idle again
+    took = time.perf_counter() - tab.analyses_panel._cancel_t
+    page.get_by_text("Analysis cancelled", exact=True).first.wait_for(
+        state="attached", timeout=10_000
+    )
     mc = tab.analyses_panel.worker.last_result.value.value
     assert mc.status == "cancelled" and 2 <= mc.n_runs < 100, mc.message
-    assert took < 5.0, took  # one simulation (0.1–0.3 s) plus the browser round trips
+    assert took < 3.0, took  # one simulation (0.1–0.3 s) and the study's close
     expect(cancel).to_be_disabled()
     # the computation stopped: nothing arrives later, the thread stays idle
     time.sleep(1.5)

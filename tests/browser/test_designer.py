@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from mmdesigner.panels.knots import KNOT_POSITION
 
-from .harness import number_input, plot_pixels, set_number, status, wait_result
+from .harness import MAKES_A_PICTURE, number_input, plot_pixels, set_number, status, wait_result
 
 pytestmark = pytest.mark.browser
 
@@ -74,6 +74,7 @@ def download(page, button: str):
     return d.value
 
 
+@MAKES_A_PICTURE
 def test_readme_screenshot(server, browser, tmp_path):
     """Runs first, alone in the browser: the README's screenshot (to docs/figures when
     MMDESIGNER_SCREENSHOT=1)."""

@@ -20,7 +20,7 @@ from mmdesigner.dualarm_tab import SHOW_DUAL_ARM
 
 from mmlib.dualarm import CSV_COLUMNS
 
-from .harness import choose, number_input, set_number, wait_until
+from .harness import MAKES_A_PICTURE, choose, number_input, set_number, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -180,6 +180,7 @@ def test_study_runs_on_demand_and_cancels(dpage):
     assert "master-slave ÷ coupled" in dpage.inner_text("body")
 
 
+@MAKES_A_PICTURE
 def test_screenshot(dpage, tmp_path):
     """The README figure (docs/figures/designer_dualarm.png when MMDESIGNER_SCREENSHOT=1, with
     K_max(T) and the full Fig. 4 grid computed first)."""

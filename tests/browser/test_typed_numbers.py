@@ -1,6 +1,11 @@
 """Every number field of the designer typed key by key in headless Chromium: "1.5e5", "2.5e-1",
 "-3", "1e9", "abc", and "1.5e5" pasted (issue 12: typed numbers apply values nobody typed).
 
+Each field gets two of the five texts typed, turn by turn (field j: texts j and j + 2, so every
+text reaches every kind of field, a pair's element and a field shown in mm among them), and the
+paste; the selected knot gets all six. (All six on every field took the suite 5 minutes of
+CI for the same code path.)
+
 The fields are text inputs (mmdesigner.numbers), so the page keeps what was typed; the value applies
 once the field has been quiet for the pause (mmdesigner.settle), never a prefix on the way. For
 each field and text the test records every design the tab submits: none while typing, then
@@ -238,20 +243,14 @@ def test_every_parameter_field_typed_key_by_key_and_pasted(server, page):
     try:
         fields = number_fields(tab)
         assert len(fields) >= 14, [f.label for _, f, _ in fields]
-        for key, field, i in fields:
-            for text in TEXTS:
+        for j, (key, field, i) in enumerate(fields):
+            for text, paste in cases_for(j + 1):  # (Process speed: 2.5e-1 and 1e9, the QA's)
                 retried(
                     keys,
-                    partial(check_field, page, tab, rec, key, field, i, text),
+                    partial(check_field, page, tab, rec, key, field, i, text, paste=paste),
                     partial(restore_in_force, tab, key, st0),
                 )
                 restore_in_force(tab, key, st0)
-            retried(
-                keys,
-                partial(check_field, page, tab, rec, key, field, i, PASTED, paste=True),
-                partial(restore_in_force, tab, key, st0),
-            )
-            restore_in_force(tab, key, st0)
     finally:
         rec.close()
         keys.close()
@@ -266,6 +265,11 @@ PLACEMENT_FIELDS = {  # label → the placement's value the field shows
     "Scale": lambda pl: pl.scale,
 }
 CASES = [*((t, False) for t in TEXTS), (PASTED, True)]
+
+
+def cases_for(j: int) -> list[tuple[str, bool]]:
+    """The texts typed into the j-th field of a panel: two of the five by turns, and the paste."""
+    return [(TEXTS[j % len(TEXTS)], False), (TEXTS[(j + 2) % len(TEXTS)], False), (PASTED, True)]
 
 
 def check_placement(page, tab, rec, field, text: str, paste: bool) -> None:
@@ -340,9 +344,9 @@ def test_placement_and_knot_fields_typed_key_by_key_and_pasted(server, page):
     rec = Recorder(tab, "set_state", tab, tab.worker)  # (a placement's knots come from a run)
     keys = Keys(tab.settle)
     try:
-        for field in [*panel.pl_offset.fields, panel.pl_rot, panel.pl_scale]:
+        for j, field in enumerate([*panel.pl_offset.fields, panel.pl_rot, panel.pl_scale]):
             original = field.text
-            for text, paste in CASES:
+            for text, paste in cases_for(j):
                 retried(
                     keys,
                     partial(check_placement, page, tab, rec, field, text, paste),
@@ -400,12 +404,13 @@ def test_dual_arm_fields_typed_key_by_key_and_pasted(server, page):
     rec.dry(True)
     keys = Keys(da.settle)
     try:
-        for key, attr in INPUT_FIELDS.items():
+        numbers = [
+            (k, a) for k, a in INPUT_FIELDS.items() if isinstance(getattr(da, k), NumberField)
+        ]
+        for j, (key, attr) in enumerate(numbers):
             field = getattr(da, key)
-            if not isinstance(field, NumberField):
-                continue
             original = field.text
-            for text, paste in CASES:
+            for text, paste in cases_for(j - 1):  # (1.5e5 typed into Stiffness K: the QA case)
                 retried(
                     keys,
                     partial(check_dual, page, da, rec, attr, field, text, paste),

@@ -4,11 +4,13 @@ spot path's error colours with a legend — checked on the server's scene handle
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from mmdesigner.panels.knots import handle_sizes
 
-from .harness import idle, only_tab, wait_until
+from .harness import MAKES_A_PICTURE, idle, only_tab, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -76,11 +78,11 @@ def _star_csv(n: int = 8, r_out: float = 30.0, r_in: float = 19.0) -> bytes:
     return ("x_mm,y_mm\n" + "".join(f"{x:.3f},{y:.3f}\n" for x, y in xy)).encode()
 
 
+@MAKES_A_PICTURE
 def test_readme_screenshot_of_an_upload(server, browser, tmp_path):
     """The README's picture of an uploaded part: seen from above, the arm out of the way, the
     handles sized to the part, the spot path in its error colours with the legend
     (docs/figures/designer_upload.png when MMDESIGNER_SCREENSHOT=1)."""
-    import os
     import shutil
     from pathlib import Path
 
