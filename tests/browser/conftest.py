@@ -25,12 +25,23 @@ def server():
         yield d
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser():
+    """One Chromium for the whole run (the browser tests are one xdist group): a fresh browser's
+    first page compiles its WebGL pipelines in software, 15–25 s of CPU that later pages of the
+    same browser mostly skip. Each page is its own context (storage apart)."""
     if shutil.which("chromium") is None:
         pytest.skip("chromium is not installed")
     with chromium() as b:
         yield b
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _no_pages_left(browser):
+    """A module's pages closed at its end (the shared browser outlives them)."""
+    yield
+    for ctx in list(browser.contexts):
+        ctx.close()
 
 
 @pytest.fixture(scope="module")

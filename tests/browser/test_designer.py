@@ -118,7 +118,7 @@ def test_moving_a_knot_updates_the_plots(page):
     page.wait_for_function(
         "([i, old]) => document.querySelectorAll('.uplot canvas')[i].toDataURL() !== old",
         arg=[3, pixels],
-        timeout=10_000,
+        timeout=30_000,  # (a new page's first seconds: its WebGL compiling on both cores)
     )
     assert abs(float(inp.input_value()) - (s0 + 20.0)) < 1e-6
 
