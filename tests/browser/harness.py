@@ -76,12 +76,30 @@ def wait_result(page: Page, after_gen: int, timeout_ms: int = READY_TIMEOUT_MS) 
     return status(page)
 
 
-def plot_pixels(page: Page, index: int = 0) -> str:
-    """The pixels of the index-th uPlot canvas (a data URL) to tell that a chart was redrawn."""
+MICRO_CHART = "Micro offsets (planned) and field"  # follows P − P_M: any knot move shows
+# the canvas of the uPlot chart titled t (by its title: the Dual arm tab's charts share the page)
+JS_CHART = (
+    "t => { const u = Array.from(document.querySelectorAll('.uplot')).find(u => { "
+    "const e = u.querySelector('.u-title'); return e && e.textContent === t; }); "
+    "return u ? u.querySelector('canvas') : null; }"
+)
+
+
+def plot_pixels(page: Page, title: str = MICRO_CHART) -> str:
+    """The pixels of the chart titled ``title`` (a data URL) to tell that it was redrawn."""
     return page.evaluate(
-        "i => { const c = document.querySelectorAll('.uplot canvas')[i];"
-        " return c ? c.toDataURL() : ''; }",
-        index,
+        f"t => {{ const c = ({JS_CHART})(t); return c ? c.toDataURL() : ''; }}", title
+    )
+
+
+def wait_repainted(
+    page: Page, old: str, title: str = MICRO_CHART, timeout_ms: int = 30_000
+) -> None:
+    """Wait until the chart titled ``title`` shows other pixels than ``old``."""
+    page.wait_for_function(
+        f"([t, old]) => {{ const c = ({JS_CHART})(t); return c && c.toDataURL() !== old; }}",
+        arg=[title, old],
+        timeout=timeout_ms,
     )
 
 

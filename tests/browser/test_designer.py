@@ -13,7 +13,15 @@ import numpy as np
 import pytest
 from mmdesigner.panels.knots import KNOT_POSITION
 
-from .harness import MAKES_A_PICTURE, number_input, plot_pixels, set_number, status, wait_result
+from .harness import (
+    MAKES_A_PICTURE,
+    number_input,
+    plot_pixels,
+    set_number,
+    status,
+    wait_repainted,
+    wait_result,
+)
 
 pytestmark = pytest.mark.browser
 
@@ -108,18 +116,14 @@ def test_opens_with_default_result(page):
 
 def test_moving_a_knot_updates_the_plots(page):
     before = status(page)
-    pixels = plot_pixels(page, 3)  # micro offsets: they follow P − P_M, so any knot move shows
+    pixels = plot_pixels(page)  # micro offsets: they follow P − P_M, so any knot move shows
     inp = number_input(page, KNOT_POSITION)
     s0 = float(inp.input_value())
     set_number(page, KNOT_POSITION, round(s0 + 20.0, 3))
     after = wait_result(page, int(before["gen"]))
     assert after["status"] in ("ok", "field")
     assert after["maxErrMm"] != before["maxErrMm"]
-    page.wait_for_function(
-        "([i, old]) => document.querySelectorAll('.uplot canvas')[i].toDataURL() !== old",
-        arg=[3, pixels],
-        timeout=30_000,  # (a new page's first seconds: its WebGL compiling on both cores)
-    )
+    wait_repainted(page, pixels)
     assert abs(float(inp.input_value()) - (s0 + 20.0)) < 1e-6
 
 

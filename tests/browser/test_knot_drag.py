@@ -28,6 +28,7 @@ from .harness import (
     scene_page_xy,
     set_camera,
     status,
+    wait_repainted,
     wait_result,
     wait_until,
     world_to_page,
@@ -137,7 +138,7 @@ def test_a_real_mouse_drag_moves_the_knot_and_recomputes(server, page):
 
     h.on_update(record)
     before = status(page)
-    pixels = plot_pixels(page, 3)  # micro offsets: they follow P − P_M, so any knot move shows
+    pixels = plot_pixels(page)  # micro offsets: they follow P − P_M, so any knot move shows
     knot_input = number_input(page, KNOT_POSITION)
     page.evaluate(JS_STATUS_LOG)
 
@@ -200,11 +201,7 @@ def test_a_real_mouse_drag_moves_the_knot_and_recomputes(server, page):
         10,
         f"the knot input to show {s_end * 1e3:.1f} mm (shows {knot_input.input_value()})",
     )
-    page.wait_for_function(
-        "([i, old]) => document.querySelectorAll('.uplot canvas')[i].toDataURL() !== old",
-        arg=[3, pixels],
-        timeout=10_000,
-    )
+    wait_repainted(page, pixels, timeout_ms=10_000)
     time.sleep(1.0)  # and nothing comes after it
     assert status(page) == final and tab.worker.generation == int(final["gen"])
     log = page.evaluate("() => window.__mmStatusLog")
