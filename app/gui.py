@@ -47,7 +47,8 @@ from .worker import JobResult, Worker
 
 USER_ERRORS = (ContourError, DesignError, JobError, mk.KnotError, ValueError)  # → a notification
 SAVED_KEY = "mmdesigner.design"  # the browser's localStorage key of the design in force
-RESTORE_WAIT_S = 10.0  # how long a new tab waits for the browser's saved design
+RESTORE_WAIT_S = 10.0  # how long a new tab waits for each ask of the browser's saved design
+RESTORE_ASKS = 3  # a browser busy loading the page can miss one ask; the design must not be lost
 
 
 @dataclass(frozen=True)
@@ -284,7 +285,7 @@ class DesignerTab:
     def _restore_saved(self) -> None:
         """Load the design this browser saved last (its contour, knots and parameters)."""
         try:
-            text = self.client.local_storage.get_item(SAVED_KEY, timeout=RESTORE_WAIT_S)
+            text = self._ask_saved()
             if text is None or self._closed:
                 return
             st = design_file.from_json(text.encode(), self.robot)
@@ -300,6 +301,16 @@ class DesignerTab:
             f"{st.contour.name or 'contour'} with {len(st.knots_s or ())} knots, as this browser "
             "left it (New design under Export starts over)",
         )
+
+    def _ask_saved(self) -> str | None:
+        """The browser's saved design text, asked again while a busy page lets an ask time out."""
+        for ask in range(RESTORE_ASKS):
+            try:
+                return self.client.local_storage.get_item(SAVED_KEY, timeout=RESTORE_WAIT_S)
+            except TimeoutError:
+                if self._closed or ask == RESTORE_ASKS - 1:
+                    raise
+        return None
 
     def new_design(self) -> None:
         """Start over from the reference contour and the default parameters."""

@@ -21,14 +21,16 @@ STAR_SVG = (ROOT / "assets" / "contours" / "star.svg").read_bytes()
 
 def saved_in_browser(tab) -> None:
     """Wait until the browser holds the tab's design (read back from its localStorage)."""
-    wait_until(
-        lambda: (
-            tab.client.local_storage.get_item(SAVED_KEY, timeout=10)
-            == design_file.to_json(tab.state)
-        ),
-        30,
-        "the design saved in the browser",
-    )
+
+    def saved() -> bool:
+        try:
+            return tab.client.local_storage.get_item(SAVED_KEY, timeout=10) == design_file.to_json(
+                tab.state
+            )
+        except TimeoutError:  # a busy page can hold one answer back: ask again
+            return False
+
+    wait_until(saved, 60, "the design saved in the browser")
 
 
 def new_tab(server, old_id: int):
