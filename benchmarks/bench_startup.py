@@ -4,14 +4,17 @@ when the package is installed from a wheel into a read-only site-packages (issue
     python benchmarks/bench_startup.py [--runs 7] [--no-wheel]
 
 1. Wall clock of ``mmlib run paper_fig2.csv --quiet`` in new processes with the numba cache
-   present (one run first fills it): median and best of ``--runs``, with the load average.
+   present (one run first fills it): median and best of ``--runs``, with the load average, as a
+   user runs it (a motion this short runs the kernels interpreted: ``kernels.one_shot``) and with
+   ``MMLIB_JIT=1`` (numba and the cached kernels loaded).
 2. ``python -X importtime`` of the same command: the slowest top-level imports, and which heavy
    packages each entry point loads (``import mmlib.pipeline``, the ``mmlib`` command's parser,
    a pipeline run).
 3. A wheel built from this checkout, installed with ``pip install --no-deps --target`` into a
    folder made read-only, run as the unprivileged user ``nobody`` (root ignores file modes) with
-   a fresh HOME: the kernels compile once into ``$HOME/.cache/numba`` (numba's fallback when
-   the package's ``__pycache__`` is not writable) and the next process loads them from there.
+   a fresh HOME and ``MMLIB_JIT=1``: the kernels compile once into ``$HOME/.cache/numba``
+   (numba's fallback when the package's ``__pycache__`` is not writable) and the next process
+   loads them from there.
 """
 
 from __future__ import annotations
@@ -55,14 +58,20 @@ def wall(cmd: list[str], env: dict | None = None) -> float:
 
 
 def shell_runs(n: int) -> None:
+    """The command as a user runs it (a short motion: interpreted kernels, numba never loaded)
+    and with ``MMLIB_JIT=1`` (numba and its cached kernels loaded), interleaved."""
     cmd = [*MMLIB, "run", str(REF), "--quiet"]
-    wall(cmd)  # fills the cache if it is empty
-    ts = [wall(cmd) for _ in range(n)]
-    print(
-        f"mmlib run paper_fig2.csv, a new process with the cache present: median "
-        f"{statistics.median(ts):.2f} s, best {min(ts):.2f} s over {n} "
-        f"(load average {os.getloadavg()[0]:.2f})"
-    )
+    env = {k: v for k, v in os.environ.items() if k != "MMLIB_JIT"}
+    jit = dict(env, MMLIB_JIT="1")
+    wall(cmd, jit)  # fills the cache if it is empty
+    ts: dict[str, list[float]] = {"as run (interpreted kernels)": [], "MMLIB_JIT=1 (compiled)": []}
+    for _ in range(n):
+        for what, e in zip(ts, (env, jit), strict=True):
+            ts[what].append(wall(cmd, e))
+    print(f"mmlib run paper_fig2.csv, a new process, the numba cache present ({n} runs each):")
+    for what, t in ts.items():
+        print(f"  {what}: median {statistics.median(t):.2f} s, best {min(t):.2f} s")
+    print(f"  (load average {os.getloadavg()[0]:.2f})")
 
 
 def import_times(top: int = 12) -> None:
@@ -119,7 +128,7 @@ def wheel_check() -> None:
         site.chmod(0o555)
         shutil.chown(home, "nobody")
         env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "MMLIB_"))}
-        env.update(HOME=str(home), PYTHONPATH=str(site), XDG_CACHE_HOME="")
+        env.update(HOME=str(home), PYTHONPATH=str(site), XDG_CACHE_HOME="", MMLIB_JIT="1")
         env.pop("XDG_CACHE_HOME")
         code = (
             "import json, mmlib; from mmlib.cli.main import main; "

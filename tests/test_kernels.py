@@ -7,6 +7,7 @@ angle loop), every array of the results compared. The simulation gets the same t
 the encoders' quantiser turns a difference of 1e-16 rad into a whole count now and then.
 """
 
+import json
 import os
 import subprocess
 import sys
@@ -219,3 +220,43 @@ def test_hermite_eval_is_the_numpy_hermite():
         np.testing.assert_allclose(val, np.clip(h(sc), 0.0, hi), rtol=0, atol=1e-12)
         np.testing.assert_allclose(d1, h(sc, 1), rtol=0, atol=1e-12 * np.max(np.abs(d1)))
         np.testing.assert_allclose(d2, h(sc, 2), rtol=0, atol=1e-12 * np.max(np.abs(d2)))
+
+
+def test_one_shot_interprets_only_short_work_in_a_process_without_numba(monkeypatch):
+    """The choice itself: short work, numba not loaded and MMLIB_JIT unset, else compiled."""
+    monkeypatch.delenv(kernels.JIT_ENV, raising=False)
+    monkeypatch.delitem(sys.modules, "numba", raising=False)
+    with kernels.one_shot(1.4) as short:
+        assert short and not kernels.compiled()
+    assert kernels.compiled()  # the block's end restores it
+    for motion in (None, kernels.ONE_SHOT_MAX_MOTION_S * 1.01):
+        with kernels.one_shot(motion) as short:
+            assert not short and kernels.compiled()
+    monkeypatch.setenv(kernels.JIT_ENV, "1")  # asked for: compiled even for short work
+    with kernels.one_shot(1.4) as short:
+        assert not short and kernels.compiled()
+
+
+def test_one_shot_run_never_loads_numba_and_matches_the_compiled_run(tmp_path):
+    """``mmlib run`` of the reference contour in a new process runs interpreted (numba is never
+    imported: that alone costs about 1 s) and writes the plan the compiled pipeline makes."""
+    code = textwrap.dedent(
+        f"""
+        import sys
+        from mmlib.cli.main import main
+        rc = main(["run", {str(ASSETS_DIR / "contours" / "paper_fig2.csv")!r}, "--quiet",
+                   "--summary", {str(tmp_path / "s.json")!r}])
+        print(rc, "numba" in sys.modules)
+        """
+    )
+    env = dict(os.environ)
+    env.pop(kernels.JIT_ENV, None)
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["0", "False"]
+    got = json.loads((tmp_path / "s.json").read_text())
+    ref = run(Design(load_contour(ASSETS_DIR / "contours" / "paper_fig2.csv"), Params.defaults()))
+    assert got["status"] == ref.summary["status"] == "ok"
+    assert got["duration_s"] == pytest.approx(ref.summary["duration_s"], rel=1e-12)
+    assert got["max_err_mm"] == pytest.approx(ref.summary["max_err_mm"], rel=1e-6)
+    assert got["max_micro_offset_mm"] == pytest.approx(ref.summary["max_micro_offset_mm"], rel=1e-9)

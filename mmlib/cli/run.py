@@ -23,6 +23,7 @@ from mmlib.io.knots_file import load_knots
 from mmlib.model.params import RobotParams, load_robot
 from mmlib.pipeline import run
 from mmlib.resources import DEFAULT_ROBOT_FILE
+from mmlib.stages.kernels import one_shot
 from mmlib.stages.workspace import fitting_scale, geometry_problem, proposed_scale
 
 
@@ -121,11 +122,19 @@ def scale_hint(design: Design, robot: RobotParams) -> str:
     return f" (--scale {proposed_scale(pl.scale * k):g} fits)"
 
 
+def motion_estimate_s(design: Design) -> float | None:
+    """The motion's length in time, roughly (the contour at the process speed), to choose the
+    kernels' path before planning; ``None`` when no process speed bounds it."""
+    v = design.params.speed_cap_m_s
+    return None if not v else design.contour.length / v
+
+
 def run_command(args: argparse.Namespace) -> int:
     check_outputs(args.out, args.sim_out, args.summary)
     robot = load_robot(args.robot)
     design, notes = load_design(args, robot)
-    res = run(design, robot, progress=progress_printer(sys.stderr.isatty() and not args.quiet))
+    with one_shot(None if args.max_speed else motion_estimate_s(design)):
+        res = run(design, robot, progress=progress_printer(sys.stderr.isatty() and not args.quiet))
     summary = dict(res.summary)
     if args.max_speed:
         found = max_feasible_speed(design, robot, knots=args.max_speed_knots)

@@ -4,8 +4,10 @@ Each kernel is plain Python over floats and float64 arrays, written once. ``@ker
 with numba on its first call (``cache=True``: a later process loads the machine code from the
 cache instead of compiling it again); ``kern.py_func`` is the same code run by the interpreter, the
 reference path the tests hold the compiled one to (1e-12). ``MMLIB_JIT=0`` in the environment
-runs every kernel as plain Python and never imports numba. Array arguments reach a kernel as
-writable C-contiguous float64 (copied when they are not), so each kernel has one signature.
+runs every kernel as plain Python and never imports numba; a one-shot command with little work
+(:func:`one_shot`) does the same, since loading numba costs it more than the interpreter does.
+Array arguments reach a kernel as writable C-contiguous float64 (copied when they are not), so
+each kernel has one signature.
 
 The kernels know nothing of robots, scanners or contours: the stages turn parameters into arrays
 and apply the models (kinematics, the galvo, a field correction) around them.
@@ -20,17 +22,26 @@ edited kernel or another machine recompiles by itself.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
+import sys
 import threading
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextvars import ContextVar
 from typing import Any
 
 import numpy as np
 
-JIT_ENV = "MMLIB_JIT"  # "0": run the kernels as plain Python (the reference path)
+JIT_ENV = "MMLIB_JIT"  # "0": the kernels as plain Python (the reference path); "1": always compiled
+# A new process pays about 1 s before its first compiled call, whatever the cache holds (measured
+# here: numba's import 0.4-0.5 s, its first dispatch 0.5 s; each cached kernel then ~10 ms), while
+# the interpreted kernels take about 0.2 s per second of motion (the reference contour's 1.37 s:
+# 0.28-0.33 s). Below this much motion a one-shot command is faster interpreted.
+ONE_SHOT_MAX_MOTION_S = 3.0
+_INTERPRETED: ContextVar[bool] = ContextVar("mmlib_interpreted", default=False)
 
 
 class Kernel:
@@ -44,7 +55,7 @@ class Kernel:
 
     def __call__(self, *args: Any) -> Any:
         args = tuple(_plain(a) if isinstance(a, np.ndarray) else a for a in args)
-        if os.environ.get(JIT_ENV, "1") == "0":
+        if not compiled():
             return self.py_func(*args)
         return (self._compiled or self._compile())(*args)
 
@@ -78,8 +89,28 @@ def kernel(fn: Callable[..., Any]) -> Kernel:
 
 
 def compiled() -> bool:
-    """False when ``MMLIB_JIT=0``: the stages then take their numpy paths where they have one."""
-    return os.environ.get(JIT_ENV, "1") != "0"
+    """False when ``MMLIB_JIT=0`` or inside :func:`one_shot` for short work: the stages then take
+    their numpy paths where they have one."""
+    return os.environ.get(JIT_ENV, "") != "0" and not _INTERPRETED.get()
+
+
+@contextlib.contextmanager
+def one_shot(motion_s: float | None) -> Iterator[bool]:
+    """Run the kernels interpreted inside this block when that is faster for a process that does
+    this one piece of work and exits (``mmlib run``): an estimated motion of at most
+    :data:`ONE_SHOT_MAX_MOTION_S` (``None``: unknown, compiled), numba not loaded yet, and
+    ``MMLIB_JIT`` not set. Yields whether it runs interpreted. The two paths agree to 1e-12."""
+    short = (
+        motion_s is not None
+        and motion_s <= ONE_SHOT_MAX_MOTION_S
+        and JIT_ENV not in os.environ
+        and "numba" not in sys.modules
+    )
+    token = _INTERPRETED.set(short or _INTERPRETED.get())
+    try:
+        yield short
+    finally:
+        _INTERPRETED.reset(token)
 
 
 def _plain(a: np.ndarray) -> np.ndarray:
