@@ -329,6 +329,7 @@ def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, le
     l1, l2 = lengths[0], lengths[1]
     angles = galvo.shape[0] == 2
     off = np.empty((K, L, 2))
+    g = 0  # the polyline's segment, walked from the last point's (s moves a little per point)
     for k in range(K):
         b = min(k * os_, n - 1)
         a1, a2 = theta[b, 0], theta[b, 1]
@@ -343,14 +344,12 @@ def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, le
                 s = length if q == 0.0 and s > 0.0 else q
             else:
                 s = min(max(s, 0.0), length)
-            lo, hi = 0, m  # searchsorted(vs, s, side="right") − 1, kept in 0 … m − 2
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if vs[mid] > s:
-                    hi = mid
-                else:
-                    lo = mid + 1
-            g = min(max(lo - 1, 0), m - 2)
+            # searchsorted(vs, s, side="right") − 1, kept in 0 … m − 2: the last segment start
+            # at or before s, found by walking from the previous point's instead of bisecting
+            while g < m - 2 and vs[g + 1] <= s:
+                g += 1
+            while g > 0 and vs[g] > s:
+                g -= 1
             u = (s - vs[g]) / (vs[g + 1] - vs[g])
             tx = pp[g, 0] * (1.0 - u) + pp[g + 1, 0] * u
             ty = pp[g, 1] * (1.0 - u) + pp[g + 1, 1] * u

@@ -175,7 +175,8 @@ def trajectory_at(
     theta, omega, alpha, tau, macro, off, theta_m = _arm(spline, robot, S, Sd, Sdd, spot, corr)
     # IK gives angles in (−π, π]: a contour across the base frame's −x axis would make the
     # reference jump by 2π there and the joint servo (eq 24) turn the arm a full circle
-    theta = np.unwrap(theta, axis=0)
+    if not np.all(np.abs(np.diff(theta, axis=0)) < np.pi):  # (np.unwrap's own test: it
+        theta = np.unwrap(theta, axis=0)  # changes nothing without a jump, at 5× the cost)
     if spot is None:
         spot = macro.copy()
     on = np.ones(len(t))
