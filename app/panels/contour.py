@@ -58,7 +58,8 @@ def contour_label(st: Any, example: bool = False, job: Any = None) -> str:
     if job is not None:
         total = sum(k.length for k in job.contours) * 1e3
         return (
-            f"Job: **{html.escape(src.filename or 'drawing')}** (uploaded; {len(job.contours)} "
+            f"Job: **{html.escape(src.filename or 'drawing')}** "
+            f"({'example' if example else 'uploaded'}; {len(job.contours)} "
             f"contours, {total:.1f} mm; contour {job.selected} in the Knots panel)"
         )
     kinds = {"asset": "example", "csv": "uploaded", "svg": "uploaded", "dxf": "uploaded",
@@ -265,6 +266,12 @@ class ContourPanel(Panel):
             return
         path = CONTOURS_DIR / self.example.value
         data = path.read_bytes()
+        if path.suffix.lower() in (".svg", ".dxf"):  # a drawing of several contours is a job,
+            contours, pl, notes = job_from_bytes(data, path.name, placement=None, robot=tab.robot)
+            if len(contours) > 1:  # picked here as when uploaded
+                ext = path.suffix.lower().lstrip(".")
+                self._load_job(path.name, data, ext, contours, pl, notes, example=True)
+                return
         contour, pl, ext, _ = load_source(data, path.name, None, tab.robot)
         src = Source(ext if ext != "csv" else "asset", path.name, data if ext != "csv" else b"")
         self.from_example = True
@@ -317,20 +324,23 @@ class ContourPanel(Panel):
         except JobError as e:
             raise ContourError(f"{name}: {e}") from None
 
-    def _load_job(self, name: str, content: bytes, ext: str, contours, pl, notes) -> None:
-        """A drawing of several contours (or a CSV with a contour column) becomes a job."""
+    def _load_job(
+        self, name: str, content: bytes, ext: str, contours, pl, notes, *, example: bool = False
+    ) -> None:
+        """A drawing of several contours (or a CSV with a contour column) becomes a job
+        (``example``: picked from the examples, placed in the middle of the reach)."""
         tab = self.tab
         try:
             self._check_job(name, contours)
         except ContourError:
             self.refused = (name, content) if ext != "csv" else None
             raise
-        if ext != "csv":
+        if ext != "csv" and not example:
             typed = self.placement_typed()
             self.next_placement, self.auto_in_force = typed, typed.offset_m is None
         self.refused = None
         src = Source(ext, name, content if ext != "csv" else b"")
-        self.from_example = False
+        self.from_example = example
         tab.load_job(contours, tab.state.replace(source=src, placement=pl))
         tab.top_view()
         msg = f"a job of {len(contours)} contours, {sum(c.length for c in contours) * 1e3:.1f} mm"

@@ -229,3 +229,18 @@ def test_a_csv_with_a_contour_column_is_a_job(job_page, server):
     assert tab.job is not None and len(tab.job.contours) == 3
     assert job_figures(job_page)["nContours"] == "3"
     assert tab.shown_job() is not None and tab.shown_job().summary["n_contours"] == 3
+
+
+def test_an_example_drawing_of_several_contours_is_a_job_as_its_upload(job_page, server):
+    """plate.dxf from the Example dropdown (a plate and its slot): the same job of two contours
+    its upload makes, not its longest path alone."""
+    tab = only_tab(server)
+    before = status(job_page)
+    choose(job_page, "Example", "plate.dxf")
+    wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    wait_until(lambda: tab.job is not None and len(tab.job.contours) == 2, 30, "the job")
+    assert job_figures(job_page)["nContours"] == "2"
+    assert "(example; 2 contours" in tab.contour_panel.contour_info.content
+    shown = tab.shown_job()  # planned (the tolerance of 0.005 mm set above still holds)
+    assert shown is not None and shown.status in ("ok", "tolerance")
+    assert len(shown.summary["order"]) == 2
