@@ -28,6 +28,7 @@ from mmlib.model.params import RobotParams
 from mmlib.pipeline import PipelineResult, run
 from mmlib.stages import knots as mk
 from mmlib.stages.contour import ContourError
+from mmlib.stages.job_order import JobSpec
 
 from .numbers import is_typed
 from .pacer import Pacer
@@ -35,7 +36,7 @@ from .panels.analyses import AnalysesPanel
 from .panels.contour import MAX_UPLOAD_BYTES, PLACEMENT_FIELDS, ContourPanel, default_design
 from .panels.correction import CorrectionPanel
 from .panels.export import RESULT_STATUSES, ExportPanel
-from .panels.job import JobPanel, JobSpec, job_markdown
+from .panels.job import JobPanel, job_markdown
 from .panels.knots import KnotsPanel
 from .panels.params import ParamsPanel
 from .panels.playback import PlaybackPanel
@@ -277,7 +278,7 @@ class DesignerTab:
         if self._closed:
             return
         with self._lock:
-            text = design_file.to_json(self.state)
+            text = design_file.to_json(self.state, self.job)
         with contextlib.suppress(Exception):  # a tab closing meanwhile
             self.client.local_storage.set_item(SAVED_KEY, text)
             self.client.flush()
@@ -288,18 +289,22 @@ class DesignerTab:
             text = self._ask_saved()
             if text is None or self._closed:
                 return
-            st = design_file.from_json(text.encode(), self.robot)
+            st, job = design_file.read_json(text.encode(), self.robot)
         except (RuntimeError, TimeoutError, design_file.DesignFileError, ValueError) as e:
             if not self._closed and not isinstance(e, RuntimeError | TimeoutError):
                 self.notify("Saved design not restored", str(e), error=True)
             return
         finally:
             self._restoring.set()  # from now on, changes are saved
-        self.design_loaded(st)
+        self.design_loaded(st, job=job)
+        what = (
+            f"a job of {len(job.contours)} contours (contour {job.selected} in the Knots panel)"
+            if job is not None
+            else f"{st.contour.name or 'contour'} with {len(st.knots_s or ())} knots"
+        )
         self.notify(
             "Design restored",
-            f"{st.contour.name or 'contour'} with {len(st.knots_s or ())} knots, as this browser "
-            "left it (New design under Export starts over)",
+            f"{what}, as this browser left it (New design under Export starts over)",
         )
 
     def _ask_saved(self) -> str | None:
@@ -374,15 +379,22 @@ class DesignerTab:
         self.job_panel.job_changed(self.job)
         self.contour_panel.design_changed(show_placement=False)
 
-    def design_loaded(self, st: Design, *, example: bool = False) -> None:
-        """A design file replaces the whole design (its knots and parameters too)."""
+    def design_loaded(
+        self, st: Design, *, example: bool = False, job: JobSpec | None = None
+    ) -> None:
+        """A design file replaces the whole design (its knots and parameters too; ``job``: its
+        contours, order and hand-set knots, the selected contour's being the design's)."""
         self.settle.clear()  # nothing typed is left to say
         st = st.replace(correction=self.state.correction)  # the scanner's, not the design file's
-        self._set_job(None)
+        self._set_job(job)
+        if job is not None:  # the selected contour's automatic knots come with the job's plan
+            st = st.replace(knots_s=job.knots_by_contour().get(job.selected))
         self.state = st
         self.contour_panel.from_example = example
         self._params_to_gui()
         self.scene.show_contour(st.contour)
+        if job is not None:
+            self.scene.show_job_contours(list(job.contours), job.selected)
         self.contour_panel.design_changed()
         self.set_state(st)
         self.knots_panel.design_changed()

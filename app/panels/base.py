@@ -84,8 +84,9 @@ class Tab(Protocol):
         """``state`` holds a new contour: show it and compute it with automatic knots."""
         ...
 
-    def design_loaded(self, st: Design, *, example: bool = False) -> None:
-        """A design file replaces the whole design (``example``: it is the reference one)."""
+    def design_loaded(self, st: Design, *, example: bool = False, job: Any = None) -> None:
+        """A design file replaces the whole design (``example``: it is the reference one;
+        ``job``: the file's job, a :class:`mmlib.stages.job_order.JobSpec`)."""
         ...
 
     def new_design(self) -> None:

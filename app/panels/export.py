@@ -75,7 +75,7 @@ class ExportPanel(Panel):
         tab = self.tab
         tab.wait_result(EXPORT_WAIT_S)  # knots auto-placed by a running job land first
         tab.client.send_file_download(
-            "design.json", design_file.to_json(tab.state).encode(), save_immediately=True
+            "design.json", design_file.to_json(tab.state, tab.job).encode(), save_immediately=True
         )
 
     def _on_load(self, _e: Any) -> None:
@@ -83,8 +83,12 @@ class ExportPanel(Panel):
         f = self.load.value
         tab.check_size(f.name, f.content)
         try:
-            st = design_file.from_json(f.content, tab.robot)
+            st, job = design_file.read_json(f.content, tab.robot)
         except design_file.DesignFileError as e:
             raise design_file.DesignFileError(f"{f.name}: {e}") from None
-        tab.design_loaded(st)
-        tab.notify(f"Loaded {f.name}", f"{st.contour.name}: {len(st.knots_s or ())} knots")
+        tab.design_loaded(st, job=job)
+        if job is not None:
+            said = f"a job of {len(job.contours)} contours, order {job.order}"
+        else:
+            said = f"{st.contour.name}: {len(st.knots_s or ())} knots"
+        tab.notify(f"Loaded {f.name}", said)

@@ -5,40 +5,14 @@ job's figures (time, laser-on share, the part-by-part baseline, the worst error 
 from __future__ import annotations
 
 import html
-from dataclasses import dataclass, field
 from typing import Any
 
-from mmlib.stages.contour import Contour
-from mmlib.stages.job_order import Order
+from mmlib.stages.job_order import JobSpec, Order
 
 from .base import Panel, Tab, table_rows
 
 NOT_A_JOB = "One contour: not a job. A drawing with several contours (SVG, DXF, or a CSV with a " \
     "`contour` column) is planned as one job."  # fmt: skip
-
-
-@dataclass(frozen=True)
-class JobSpec:
-    """A job in the designer: the drawing's contours, the order asked for, the contour whose
-    knots the Knots panel edits, and the knots set by hand (contour index → arc lengths along
-    it; the others keep the job's automatic knots)."""
-
-    contours: tuple[Contour, ...] = field(compare=False)
-    order: str = Order.AUTO.value
-    selected: int = 0
-    knots: tuple[tuple[int, tuple[float, ...]], ...] = ()
-
-    def knots_by_contour(self) -> dict[int, tuple[float, ...]]:
-        return dict(self.knots)
-
-    def with_knots(self, i: int, ks: Any) -> JobSpec:
-        """With contour i's hand-set knots (None: back to automatic)."""
-        d = self.knots_by_contour()
-        if ks is None:
-            d.pop(i, None)
-        else:
-            d[i] = tuple(float(v) for v in ks)
-        return JobSpec(self.contours, self.order, self.selected, tuple(sorted(d.items())))
 
 
 def contour_option(i: int) -> str:

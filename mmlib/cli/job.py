@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from mmlib.analysis.job import plan_job
 from mmlib.cli.common import UsageError, check_outputs, progress_printer, write
@@ -15,19 +16,28 @@ from mmlib.cli.options import (
     placement_from_args,
 )
 from mmlib.design import Params
+from mmlib.io import design_file
 from mmlib.io.export import simulation_csv, summary_json, trajectory_csv
 from mmlib.io.job_io import read_job
-from mmlib.model.params import load_robot
+from mmlib.model.params import RobotParams, load_robot
 from mmlib.resources import DEFAULT_ROBOT_FILE
 from mmlib.stages.job_order import Order
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("drawing", help="SVG, DXF, or CSV with a contour column (x_mm,y_mm,contour)")
+    p.add_argument(
+        "drawing", nargs="?", help="SVG, DXF, or CSV with a contour column (x_mm,y_mm,contour)"
+    )
+    p.add_argument(
+        "--design",
+        metavar="FILE",
+        help="a job saved by the designer (its contours, order, hand-set knots and parameters); "
+        "parameter flags and --order given here change it",
+    )
     p.add_argument(
         "--order",
         choices=[o.value for o in Order],
-        default=Order.AUTO.value,
+        default=None,
         help="auto: short travel, every contour inside another marked before it (default); "
         "drawn: the drawing's order",
     )
@@ -45,16 +55,40 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_placement_flags(p)
 
 
-def run_command(args: argparse.Namespace) -> int:
-    check_outputs(args.out, args.sim_out, args.summary)
-    robot = load_robot(args.robot)
-    params = params_from_args(args, Params.defaults(robot))
+def load_job(args: argparse.Namespace, robot: RobotParams) -> tuple[list, Params, str, dict]:
+    """The contours, parameters, order and hand-set knots (contour index → knots) to plan: from
+    a drawing with the default parameters, or from a design file's job (the flags given
+    applied either way)."""
     placement = placement_from_args(args)
+    if args.design and args.drawing:
+        raise UsageError("give a drawing or --design, not both")
+    if args.design:
+        name = Path(args.design).name
+        if placement is not None or args.as_is:
+            raise UsageError("--design carries its placement: leave out the placement flags")
+        try:
+            design, job = design_file.read_json(Path(args.design).read_bytes(), robot)
+        except design_file.DesignFileError as e:
+            raise UsageError(f"{name}: {e}") from None
+        if job is None:
+            raise UsageError(f"{name}: holds one contour, not a job: use mmlib run --design")
+        params = params_from_args(args, design.params)
+        return list(job.contours), params, args.order or job.order, job.knots_by_contour()
+    if not args.drawing:
+        raise UsageError("give a drawing (SVG, DXF, or CSV with a contour column) or --design")
     if args.as_is and placement is not None:
         raise UsageError("--as-is keeps the drawing's coordinates: leave out the placement flags")
     contours = read_job(args.drawing, placement=placement, robot=robot, as_drawn=args.as_is)
+    params = params_from_args(args, Params.defaults(robot))
+    return contours, params, args.order or Order.AUTO.value, {}
+
+
+def run_command(args: argparse.Namespace) -> int:
+    check_outputs(args.out, args.sim_out, args.summary)
+    robot = load_robot(args.robot)
+    contours, params, order, knots = load_job(args, robot)
     show = progress_printer(sys.stderr.isatty() and not args.quiet)
-    res = plan_job(contours, params, robot, order=args.order, progress=show)
+    res = plan_job(contours, params, robot, order=order, knots=knots, progress=show)
     if res.status not in ("ok", "tolerance"):  # nothing half-written
         raise UsageError(f"{res.status}: {res.message}")
     traj = res.export_traj() if args.out else None  # formatted only when asked for

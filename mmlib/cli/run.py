@@ -82,10 +82,15 @@ def load_design(args: argparse.Namespace, robot: RobotParams) -> tuple[Design, t
             raise UsageError("--design carries its placement: leave out the placement flags")
         name = Path(args.design).name
         try:
-            d = design_file.from_json(Path(args.design).read_bytes(), robot)
+            d, job = design_file.read_json(Path(args.design).read_bytes(), robot)
         except design_file.DesignFileError as e:
             raise UsageError(f"{name}: {e}") from None
         notes: tuple[str, ...] = ()
+        if job is not None:
+            notes = (
+                f"{name} holds a job of {len(job.contours)} contours: this runs contour "
+                f"{job.selected} alone (mmlib job --design {name} runs the job)",
+            )
     elif args.contour:
         loaded = read_contour(args.contour, placement=placement, robot=robot)
         if placement is not None and loaded.filetype == "csv":

@@ -4,7 +4,10 @@ JSON with ``format`` ("mmdesigner-design"), ``version``, ``contour`` (``points_m
 ``name``), ``source`` (``kind``, ``filename``, and ``data_b64`` for a drawing whose placement stays
 editable), ``placement`` (``offset_m`` [x, y] or null, ``rotation_deg``, ``scale``; or null),
 ``knots_s_m`` (a list, or null for automatic knots) and ``params`` (the parameters of
-:data:`mmlib.design.PARAMS` by name, in SI units). A parameter missing from ``params`` takes the
+:data:`mmlib.design.PARAMS` by name, in SI units). A job (a drawing of several contours) adds
+``job``: ``order`` ("auto" or "drawn"), ``selected`` (the index of the design's ``contour`` among
+them), ``contours`` (each as ``contour``) and ``knots_s_m`` (contour index as text → the knots
+set by hand along it; the others automatic). A parameter missing from ``params`` takes the
 core's default — the same one a new design in the designer and ``mmlib run CONTOUR`` use — so a
 file without ``params`` runs exactly as ``mmlib run`` does on its contour.
 
@@ -32,6 +35,7 @@ from mmlib.design import (
 )
 from mmlib.model.params import RobotParams
 from mmlib.stages.contour import Contour, ContourError
+from mmlib.stages.job_order import JobSpec, Order
 
 FORMAT = "mmdesigner-design"
 VERSION = 2
@@ -51,19 +55,21 @@ class DesignFileError(DesignError):
     """A design file that cannot be used; the message names the problem and its place."""
 
 
-def to_dict(design: Design) -> dict[str, Any]:
+def _contour_dict(c: Contour) -> dict[str, Any]:
+    return {"name": c.name, "closed": c.closed, "points_m": c.points.tolist()}
+
+
+def to_dict(design: Design, job: JobSpec | None = None) -> dict[str, Any]:
+    """The file's content; with ``job`` (a drawing of several contours) its ``job`` object
+    too, whose selected contour is the design's ``contour``."""
     src: dict[str, Any] = {"kind": design.source.kind, "filename": design.source.filename}
     if design.source.data:
         src["data_b64"] = base64.b64encode(design.source.data).decode("ascii")
     pl = design.placement
-    return {
+    out: dict[str, Any] = {
         "format": FORMAT,
         "version": VERSION,
-        "contour": {
-            "name": design.contour.name,
-            "closed": design.contour.closed,
-            "points_m": design.contour.points.tolist(),
-        },
+        "contour": _contour_dict(design.contour),
         "source": src,
         "placement": None
         if pl is None
@@ -75,14 +81,27 @@ def to_dict(design: Design) -> dict[str, Any]:
         "knots_s_m": None if design.knots_s is None else list(design.knots_s),
         "params": design.params.to_dict(),
     }
+    if job is not None:
+        out["job"] = {
+            "order": job.order,
+            "selected": job.selected,
+            "contours": [_contour_dict(c) for c in job.contours],
+            "knots_s_m": {str(i): list(ks) for i, ks in job.knots},
+        }
+    return out
 
 
-def to_json(design: Design) -> str:
-    return json.dumps(to_dict(design), indent=1)
+def to_json(design: Design, job: JobSpec | None = None) -> str:
+    return json.dumps(to_dict(design, job), indent=1)
 
 
 def from_json(text: str | bytes, robot: RobotParams | None = None) -> Design:
     """The design a file holds (``robot``: whose defaults fill the missing parameters)."""
+    return read_json(text, robot)[0]
+
+
+def read_json(text: str | bytes, robot: RobotParams | None = None) -> tuple[Design, JobSpec | None]:
+    """The design a file holds and its job (None: one contour)."""
     if len(text) > MAX_BYTES:
         raise DesignFileError(f"the design file is over the limit of {MAX_BYTES // 1_000_000} MB")
     try:
@@ -93,7 +112,65 @@ def from_json(text: str | bytes, robot: RobotParams | None = None) -> Design:
         raise DesignFileError(
             f"not a JSON design file: it is not valid JSON at line {exc.lineno}, column {exc.colno}"
         ) from None
-    return from_dict(data, robot)
+    design = from_dict(data, robot)
+    return design, _job(data.get("job"), design)
+
+
+def _job(j: Any, design: Design) -> JobSpec | None:
+    """The ``job`` object: ``order``, ``selected``, ``contours`` (as ``contour``), ``knots_s_m``
+    (contour index → its hand-set knots); the selected contour must be the design's."""
+    if j is None:
+        return None
+    if not isinstance(j, dict):
+        raise DesignFileError(f'"job" must be an object {{…}}, got {_kind(j)}')
+    unknown = sorted(set(j) - {"order", "selected", "contours", "knots_s_m"})
+    if unknown:
+        raise DesignFileError(f"job: unknown key {unknown[0]!r}")
+    cs = j.get("contours")
+    if not isinstance(cs, list) or len(cs) < 2:
+        raise DesignFileError("job: contours must be a list of two or more contours")
+    contours = []
+    for i, c in enumerate(cs):
+        if not isinstance(c, dict):
+            raise DesignFileError(f"job: contour {i} must be an object {{…}}, got {_kind(c)}")
+        try:
+            contours.append(_contour(c))
+        except DesignFileError as exc:
+            raise DesignFileError(
+                f"job: {str(exc).replace('contour:', f'contour {i}:', 1)}"
+            ) from None
+    knots = j.get("knots_s_m") or {}
+    if not isinstance(knots, dict):
+        raise DesignFileError(
+            f"job: knots_s_m must be an object {{index: [s, …]}}, got {_kind(knots)}"
+        )
+    hand: list[tuple[int, tuple[float, ...]]] = []
+    for key, ks in knots.items():
+        i = int(key) if isinstance(key, str) and key.isdigit() else -1
+        if not 0 <= i < len(contours):
+            raise DesignFileError(
+                f"job: knots_s_m: {key!r} is not a contour index 0 … {len(contours) - 1}"
+            )
+        try:
+            Design(contours[i], design.params, ks)  # the same check a design's knots get
+        except (DesignError, TypeError, ValueError) as exc:
+            raise DesignFileError(f"job: knots_s_m: contour {key}: {exc}") from None
+        hand.append((i, tuple(float(v) for v in ks)))
+    sel = j.get("selected", 0)
+    if isinstance(sel, bool) or not isinstance(sel, int):
+        raise DesignFileError(f"job: selected must be a contour index, got {_kind(sel)}")
+    try:
+        job = JobSpec(
+            tuple(contours), str(j.get("order", Order.AUTO.value)), sel, tuple(sorted(hand))
+        )
+    except ValueError as exc:
+        raise DesignFileError(f"job: {exc}") from None
+    mine = contours[sel]
+    if mine.closed != design.contour.closed or not np.array_equal(
+        mine.points, design.contour.points
+    ):
+        raise DesignFileError(f"job: contour {sel} (selected) is not the design's contour")
+    return job
 
 
 def from_dict(data: Any, robot: RobotParams | None = None) -> Design:
@@ -220,4 +297,13 @@ def _scaled(v: Any, factor: float, key: str) -> float:
     return float(v) * factor
 
 
-__all__ = ["FORMAT", "VERSION", "DesignFileError", "from_dict", "from_json", "to_dict", "to_json"]
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "DesignFileError",
+    "from_dict",
+    "from_json",
+    "read_json",
+    "to_dict",
+    "to_json",
+]

@@ -11,8 +11,9 @@ at its nearer end.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,41 @@ TWO_OPT_ROUNDS = 3  # nearest entry points re-picked between rounds of 2-opt
 class Order(StrEnum):
     AUTO = "auto"  # short travel, inner contours first
     DRAWN = "drawn"  # as in the drawing
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """A job as a design holds it (the designer, the design file's ``job``): the drawing's
+    contours, the order asked for, the contour whose knots are edited (the design's contour),
+    and the knots set by hand (contour index → arc lengths along it; the others keep the job's
+    automatic knots)."""
+
+    contours: tuple[Contour, ...] = field(compare=False)
+    order: str = Order.AUTO.value
+    selected: int = 0
+    knots: tuple[tuple[int, tuple[float, ...]], ...] = ()
+
+    def __post_init__(self) -> None:
+        n = len(self.contours)
+        if self.order not in tuple(Order):
+            raise ValueError(f"order must be one of {', '.join(Order)}, got {self.order!r}")
+        if n and not 0 <= self.selected < n:
+            raise ValueError(f"selected contour {self.selected} is not one of 0 … {n - 1}")
+        bad = [i for i, _ in self.knots if not 0 <= i < n]
+        if bad:
+            raise ValueError(f"knots for contour {bad[0]}, which is not one of 0 … {n - 1}")
+
+    def knots_by_contour(self) -> dict[int, tuple[float, ...]]:
+        return dict(self.knots)
+
+    def with_knots(self, i: int, ks: Any) -> JobSpec:
+        """With contour i's hand-set knots (None: back to automatic)."""
+        d = self.knots_by_contour()
+        if ks is None:
+            d.pop(i, None)
+        else:
+            d[i] = tuple(float(v) for v in ks)
+        return JobSpec(self.contours, self.order, self.selected, tuple(sorted(d.items())))
 
 
 @dataclass(frozen=True)
@@ -284,6 +320,7 @@ def order_job(contours: list[Contour], order: Order | str = Order.AUTO) -> list[
 
 
 __all__ = [
+    "JobSpec",
     "Order",
     "Visit",
     "containers",

@@ -13,9 +13,12 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from mmdesigner.gui import SAVED_KEY
 from mmdesigner.main import Designer
 from playwright.sync_api import Browser, Locator, Page, sync_playwright
 from viser.transforms import SO3
+
+from mmlib.io import design_file
 
 CHROMIUM_ARGS = [
     "--no-sandbox",
@@ -269,3 +272,24 @@ def scene_page_xy(page: Page, node: str, geometry: str | None = None) -> tuple[f
         [node, geometry],
     )
     return None if xy is None else (float(xy[0]), float(xy[1]))
+
+
+def saved_in_browser(tab) -> None:
+    """Wait until the browser holds the tab's design and job (read back from localStorage)."""
+
+    def saved() -> bool:
+        try:
+            return tab.client.local_storage.get_item(SAVED_KEY, timeout=10) == design_file.to_json(
+                tab.state, tab.job
+            )
+        except TimeoutError:  # a busy page can hold one answer back: ask again
+            return False
+
+    wait_until(saved, 60, "the design saved in the browser")
+
+
+def new_tab(server, old_id: int):
+    wait_until(
+        lambda: len(server.tabs) == 1 and next(iter(server.tabs)) != old_id, 60, "the new tab"
+    )
+    return only_tab(server)

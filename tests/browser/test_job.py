@@ -17,7 +17,16 @@ from mmdesigner.scene import TOL_MARK_NAME
 
 from mmlib.cli.main import main
 
-from .harness import choose, idle, only_tab, status, wait_result, wait_until
+from .harness import (
+    choose,
+    idle,
+    new_tab,
+    only_tab,
+    saved_in_browser,
+    status,
+    wait_result,
+    wait_until,
+)
 
 pytestmark = pytest.mark.browser
 
@@ -244,3 +253,31 @@ def test_an_example_drawing_of_several_contours_is_a_job_as_its_upload(job_page,
     shown = tab.shown_job()  # planned (the tolerance of 0.005 mm set above still holds)
     assert shown is not None and shown.status in ("ok", "tolerance")
     assert len(shown.summary["order"]) == 2
+
+
+def test_a_reload_brings_the_job_back(job_page, server):
+    """Mid-edit (contour 1 selected, a knot added on it), a reload brings back the whole job:
+    its contours, order, selected contour and hand-set knots, planned again."""
+    tab = only_tab(server)
+    choose(job_page, "Contour for knots", "contour 1")
+    wait_until(lambda: tab.job.selected == 1 and tab.state.knots_s is not None, 30, "contour 1")
+    before = status(job_page)
+    job_page.get_by_role("button", name="Add knot").click()
+    wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    idle(tab)
+    job = tab.job
+    assert 1 in job.knots_by_contour()
+    saved_in_browser(tab)
+    old_id = tab.client.client_id
+    job_page.reload()
+    tab2 = new_tab(server, old_id)
+    wait_until(lambda: tab2.job is not None, 60, "the job restored")
+    wait_result(job_page, 0, timeout_ms=120_000)
+    idle(tab2)
+    assert tab2.job == job and len(tab2.job.contours) == len(job.contours)
+    for a, b in zip(tab2.job.contours, job.contours, strict=True):
+        np.testing.assert_array_equal(a.points, b.points)
+    assert tab2.state.contour.length == pytest.approx(job.contours[1].length)
+    shown = tab2.shown_job()
+    assert shown is not None and len(shown.summary["order"]) == len(job.contours)
+    assert job_figures(job_page)["nContours"] == str(len(job.contours))

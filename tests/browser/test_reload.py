@@ -7,37 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mmdesigner.gui import SAVED_KEY, DesignerTab
+from mmdesigner.gui import DesignerTab
 
-from mmlib.io import design_file
-
-from .harness import idle, only_tab, wait_result, wait_until
+from .harness import idle, new_tab, only_tab, saved_in_browser, wait_result, wait_until
 
 pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parents[2]
 STAR_SVG = (ROOT / "assets" / "contours" / "star.svg").read_bytes()
-
-
-def saved_in_browser(tab) -> None:
-    """Wait until the browser holds the tab's design (read back from its localStorage)."""
-
-    def saved() -> bool:
-        try:
-            return tab.client.local_storage.get_item(SAVED_KEY, timeout=10) == design_file.to_json(
-                tab.state
-            )
-        except TimeoutError:  # a busy page can hold one answer back: ask again
-            return False
-
-    wait_until(saved, 60, "the design saved in the browser")
-
-
-def new_tab(server, old_id: int):
-    wait_until(
-        lambda: len(server.tabs) == 1 and next(iter(server.tabs)) != old_id, 60, "the new tab"
-    )
-    return only_tab(server)
 
 
 def test_reload_mid_edit_keeps_contour_knots_and_parameters(server, page, monkeypatch):
