@@ -21,6 +21,7 @@ MAX_POINTS = 800  # a docked chart is a few hundred pixels wide
 X_LINEAR: dict[str, Any] = {"x": {"time": False}}
 ERROR_SCALES: dict[str, Any] = {"x": {"time": False}, "y": {"distr": 3}}  # log y
 ERROR_FLOOR_MM = 1e-4  # 0.1 µm: the log scale's floor (an error of 0 is drawn there)
+MICRO_TITLE = "Micro offsets (planned) and field"  # (the browser tests find the chart by it)
 MARK_INTERVAL_S = 0.125  # at most 8 marker updates per second while the animation plays
 
 
@@ -121,7 +122,7 @@ class PlotPanel:
                 _series("+field", "#d62728", dash=True, width=1),
                 _series("−field", "#d62728", dash=True, width=1),
             ),
-            title="Micro offsets (planned) and field",
+            title=MICRO_TITLE,
             scales=X_LINEAR,
             aspect=1.6,
         )

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from mmdesigner.gui import SAVED_KEY
 from mmdesigner.main import Designer
+from mmdesigner.plots import MICRO_TITLE
 from playwright.sync_api import Browser, Locator, Page, sync_playwright
 from viser.transforms import SO3
 
@@ -79,8 +80,9 @@ def wait_result(page: Page, after_gen: int, timeout_ms: int = READY_TIMEOUT_MS) 
     return status(page)
 
 
-MICRO_CHART = "Micro offsets (planned) and field"  # follows P − P_M: any knot move shows
-# the canvas of the uPlot chart titled t (by its title: the Dual arm tab's charts share the page)
+MICRO_CHART = MICRO_TITLE  # follows P − P_M: any knot move shows
+# the canvas of the uPlot chart titled t (by its title, not its place: the charts' order in the
+# page is viser's to choose)
 JS_CHART = (
     "t => { const u = Array.from(document.querySelectorAll('.uplot')).find(u => { "
     "const e = u.querySelector('.u-title'); return e && e.textContent === t; }); "
