@@ -24,6 +24,8 @@ CORNER_LABELS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 # small markers: few triangles and no shadow passes (every frame is drawn by software WebGL in CI)
 SPHERE: dict[str, Any] = {"subdivisions": 1, "cast_shadow": False, "receive_shadow": False}
 PM_SAMPLES = 600  # points along P_M
+PM_JOB_STRIDE = 20  # a job's P_M drawn from every 20th micro period of the arm's tip
+PM_COLOR = (30, 110, 230)
 SPOT_SEGMENTS = 1000  # segments of the error-coloured spot path
 FIELD_MARK_STEP_M = 5e-4  # sampling of the red "field exceeded" marks along the contour
 FIELD_MARK_COLOR = (230, 20, 20)
@@ -213,19 +215,9 @@ class SceneView:
         """
         if res.spline is not None:
             S = np.linspace(0.0, res.spline.length, PM_SAMPLES)
-            seg = _polyline_segments(res.spline.evaluate(S), z=0.0005)
-            if self._pm is None:
-                self._pm = self.scene.add_line_segments(
-                    "/design/PM",
-                    seg,
-                    colors=(30, 110, 230),
-                    thickness_units="screen",
-                    thickness=2.0,
-                )
-            else:
-                self._pm.points = seg
-        if self._pm is not None:
-            self._pm.visible = res.spline is not None
+            self._show_pm(res.spline.evaluate(S))
+        elif self._pm is not None:
+            self._pm.visible = False
         self.show_field_violation(res.design.contour, res.field_check)
         sim, traj = res.sim, res.traj
         if sim is None:
@@ -233,6 +225,17 @@ class SceneView:
         self._show_spot(sim, None)
         tol = res.design.params.error_tol_m
         self.show_over_tolerance(res.design.contour, over_tolerance(traj.s, sim.err, tol))
+
+    def _show_pm(self, pts: np.ndarray) -> None:
+        """P_M, the arm's smooth path (created once, then its points updated in place)."""
+        seg = _polyline_segments(pts, z=0.0005)
+        if self._pm is None:
+            self._pm = self.scene.add_line_segments(
+                "/design/PM", seg, colors=PM_COLOR, thickness_units="screen", thickness=2.0
+            )
+        else:
+            self._pm.points = seg
+        self._pm.visible = True
 
     def _show_spot(self, sim: Any, laser_on: np.ndarray | None) -> None:
         """The simulated spot path coloured by its error (``laser_on``: drawn only where it is
@@ -279,6 +282,13 @@ class SceneView:
         with self._job_lock:
             self._job_nodes[h.name] = h
 
+    def pm_points(self) -> np.ndarray | None:
+        """The P_M polyline drawn (x, y; None while it is hidden)."""
+        if self._pm is None or not self._pm.visible:
+            return None
+        seg = np.asarray(self._pm.points)
+        return np.vstack([seg[:, 0, :2], seg[-1:, 1, :2]])
+
     @property
     def job_node_names(self) -> list[str]:
         with self._job_lock:
@@ -306,8 +316,10 @@ class SceneView:
         the spans over the tolerance while marking, and the arm's motion for playback."""
         sc = self.scene
         jp, traj, sim = jr.path, jr.traj, jr.sim
-        if self._pm is not None:
-            self._pm.visible = False  # (the job's P_M is not drawn)
+        # the job's P_M as the arm's tip runs it (one point every PM_JOB_STRIDE micro periods:
+        # 0.05-0.3 mm apart at 10 kHz, so a stride of 20 draws it at 1-6 mm, corners rounded)
+        tip = traj.macro
+        self._show_pm(np.vstack([tip[::PM_JOB_STRIDE], tip[-1:]]))
         self.show_field_violation(jp.contour, None)
         with self.client.atomic():
             self._clear_job("/design/job/n")

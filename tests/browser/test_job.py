@@ -136,6 +136,19 @@ def test_upload_is_a_job_with_its_figures(job_page, server, cli):
     assert np.max(gap) > 2e-3  # somewhere on the travel no spot segment is drawn
 
 
+def test_the_jobs_macro_path_is_drawn_along_its_contours(job_page, server):
+    """The arm's smooth path P_M of the whole job is drawn, and every contour lies within the
+    scanner's field of it (the micro covers the rest)."""
+    tab = only_tab(server)
+    jr = tab.shown_job()
+    pm = tab.scene.pm_points()
+    assert jr is not None and pm is not None and len(pm) > 100
+    field = max(tab.robot.micro.field_half_m)
+    for c in jr.contours:
+        d = np.hypot(*(c.points[:, None, :] - pm[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+        assert d.max() < field + 0.006, d.max()  # (P_M drawn at 1–6 mm steps)
+
+
 def test_export_equals_mmlib_job_column_by_column(job_page, server, cli):
     cli_text, _ = cli("auto")
     with job_page.expect_download(timeout=60_000) as d:
