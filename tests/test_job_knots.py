@@ -86,7 +86,7 @@ def test_every_contours_knots_back_and_one_added_is_one_more(order, robot):
     res = plan_job(cs, p, robot, order=order)
     assert res.status in ("ok", "tolerance") and res.knots_s is not None
     n = len(res.knots_s)
-    for i in range(len(cs)):
+    for i, c in enumerate(cs):
         ks = contour_knots(res, i)
         again = plan_job(cs, p, robot, order=order, knots={i: ks})
         assert len(again.knots_s) == n, (i, len(again.knots_s), n)

@@ -275,7 +275,7 @@ class _Job:
         try:
             knots = auto_knots(P, field, spacing_m=p.knot_spacing_m)
             for v in self.visits:  # each contour with the knots its own design has (or set)
-                ks: Sequence[float] | np.ndarray | None = self.knots.get(v.index)
+                ks = self.knots.get(v.index)
                 if ks is None:  # (P's own knots would fall on its corners by chance)
                     ks = auto_knots(self.contours[v.index], field, spacing_m=p.knot_spacing_m)
                 knots = with_contour_knots(knots, jp, self.contours, self.visits, v.index, ks)
