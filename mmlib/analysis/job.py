@@ -2,10 +2,8 @@
 
 The chain: check each contour (reach, size, self-crossing; duplicates dropped and said,
 crossings said) → order (:mod:`mmlib.stages.job_order`) → one path P through the contours and
-their laser-off transitions (:mod:`mmlib.stages.job_path`) → split (the design's knot spacing;
-along each contour the knots its own one-contour design has, or those set by hand, so the arm's
-path on a contour is the one it has alone) → plan → micro plan → simulate, as
-:func:`mmlib.pipeline.run` does for one contour.
+their laser-off transitions (:mod:`mmlib.stages.job_path`) → split (the design's knot spacing) →
+plan → micro plan → simulate, as :func:`mmlib.pipeline.run` does for one contour.
 
 The plan is the time-optimal one under the torque limits with a bound on the spot's speed while
 the laser is on: the marking level v_const (the lower of the process speed and eq 17's bound over
@@ -274,11 +272,8 @@ class _Job:
         field = min(robot.micro.field_half_m)
         try:
             knots = auto_knots(P, field, spacing_m=p.knot_spacing_m)
-            for v in self.visits:  # each contour with the knots its own design has (or set)
-                ks = self.knots.get(v.index)
-                if ks is None:  # (P's own knots would fall on its corners by chance)
-                    ks = auto_knots(self.contours[v.index], field, spacing_m=p.knot_spacing_m)
-                knots = with_contour_knots(knots, jp, self.contours, self.visits, v.index, ks)
+            for i, ks in self.knots.items():
+                knots = with_contour_knots(knots, jp, self.contours, self.visits, i, ks)
             spline, path, fc = self._split(P, knots)
             for _ in range(FIELD_REFINE_ROUNDS):  # knots added where the micro would leave
                 if fc is None or fc.ok:
@@ -400,11 +395,7 @@ def with_contour_knots(knots_P, jp: JobPath, contours, visits, i: int, ks) -> np
     if sp is None:
         return k
     a, b, v = sp
-    ks = np.asarray(ks, dtype=float)
-    # the ends go (a contour's ends in the job are its span's); a closed contour's drawn start
-    # lies inside the span when it is entered elsewhere, and keeps its knot (often a corner's)
-    inner = ks[:-1] if contours[i].closed else ks[1:-1]
-    mapped = _to_job(contours[i], v, a, b, inner)
+    mapped = _to_job(contours[i], v, a, b, np.asarray(ks, dtype=float)[1:-1])
     mapped = mapped[(mapped > a + MIN_GAP_M) & (mapped < b - MIN_GAP_M)]
     keep = k[(k <= a + MIN_GAP_M) | (k >= b - MIN_GAP_M)]
     return merge_knots(np.concatenate([keep, mapped]), jp.contour.length)
