@@ -65,3 +65,34 @@ def test_a_job_from_bytes_is_the_job_from_the_file(tmp_path, robot):
     want_csv = read_job(tmp_path / "j.csv")
     assert pl_csv is None and [c.closed for c in got_csv] == [True, False]
     assert all(np.array_equal(a.points, b.points) for a, b in zip(got_csv, want_csv, strict=True))
+
+
+# the QA's drawing: a rectangle, a circle with a rectangle inside it, a triangle (mm)
+SHAPES = b"""<svg xmlns="http://www.w3.org/2000/svg" width="120mm" height="60mm" viewBox="0 0 120 60">
+<rect x="5" y="10" width="30" height="40" fill="none" stroke="black"/>
+<circle cx="60" cy="30" r="20" fill="none" stroke="black"/>
+<polygon points="90,50 115,50 102.5,10" fill="none" stroke="black"/>
+<rect x="50" y="24" width="20" height="12" fill="none" stroke="black"/></svg>"""
+
+
+@pytest.mark.parametrize("order", ["auto", "drawn"])
+def test_every_contours_knots_back_and_one_added_is_one_more(order, robot):
+    """The Knots panel's round trip on every contour of a job, closed contours entered away from
+    their drawn start (the QA found Add knot lowering the job's count by one: the corner knot
+    at the inner rectangle's drawn start, shown as its ends, was lost on the way back)."""
+    cs, _, _ = job_from_bytes(SHAPES, "shapes.svg", robot=robot)
+    p = Params.defaults(robot)
+    res = plan_job(cs, p, robot, order=order)
+    assert res.status in ("ok", "tolerance") and res.knots_s is not None
+    n = len(res.knots_s)
+    for i in range(len(cs)):
+        ks = contour_knots(res, i)
+        again = plan_job(cs, p, robot, order=order, knots={i: ks})
+        np.testing.assert_allclose(again.knots_s, res.knots_s, atol=1e-12)
+        entry = next(v.entry_s for v in res.visits if v.index == i)
+        gaps = np.diff(ks)  # a knot in the middle of the widest interval away from the entry
+        gaps[(ks[:-1] <= entry) & (entry <= ks[1:])] = 0.0
+        k = int(np.argmax(gaps))
+        more = np.sort(np.append(ks, 0.5 * (ks[k] + ks[k + 1])))
+        added = plan_job(cs, p, robot, order=order, knots={i: more})
+        assert len(added.knots_s) == n + 1, (i, len(added.knots_s), n)

@@ -395,9 +395,15 @@ def with_contour_knots(knots_P, jp: JobPath, contours, visits, i: int, ks) -> np
     if sp is None:
         return k
     a, b, v = sp
-    mapped = _to_job(contours[i], v, a, b, np.asarray(ks, dtype=float)[1:-1])
+    c = contours[i]
+    mapped = _to_job(c, v, a, b, np.asarray(ks, dtype=float)[1:-1])
     mapped = mapped[(mapped > a + MIN_GAP_M) & (mapped < b - MIN_GAP_M)]
     keep = k[(k <= a + MIN_GAP_M) | (k >= b - MIN_GAP_M)]
+    if c.closed:  # entered elsewhere, the drawn start (an end of ks) lies inside the span: a
+        # knot P has there (a corner's, often) stays, so the Knots panel's round trip is exact
+        s0 = float(_to_job(c, v, a, b, np.zeros(1))[0])
+        if a + MIN_GAP_M < s0 < b - MIN_GAP_M:
+            keep = np.concatenate([keep, k[np.abs(k - s0) <= MIN_GAP_M]])
     return merge_knots(np.concatenate([keep, mapped]), jp.contour.length)
 
 
