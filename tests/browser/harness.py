@@ -143,6 +143,22 @@ def choose(page: Page, label: str, option: str) -> None:
     raise AssertionError(f"could not choose {option!r} in {label!r}")
 
 
+def press(button: Locator, done, what: str, *, tries: int = 3, each_s: float = 20.0) -> None:
+    """Click ``button`` until the server shows ``done()`` (a click that lands while its folder
+    is still opening, or on a page busy with software frames, can miss: pressed again)."""
+    for attempt in range(tries):
+        try:
+            button.click(timeout=10_000, force=attempt > 0)
+        except Exception:
+            continue
+        deadline = time.monotonic() + each_s
+        while time.monotonic() < deadline:
+            if done():
+                return
+            time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what} ({tries} presses)")
+
+
 def wait_until(cond, timeout_s: float = 30.0, what: str = "condition") -> None:
     """Poll a server-side condition (the tests run the designer in-process)."""
     deadline = time.monotonic() + timeout_s

@@ -13,7 +13,7 @@ from mmdesigner.panels.contour import NO_EXAMPLE, UPLOAD_TYPES
 from mmlib.resources import REFERENCE_CONTOUR
 from mmlib.stages.workspace import geometry_problem
 
-from .harness import choose, idle, only_tab, wait_until
+from .harness import choose, idle, only_tab, press, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -92,10 +92,11 @@ def test_too_large_a_drawing_is_refused_with_the_scale_that_fits_and_fit_into_re
         assert error and body.startswith("wide.svg: unreachable:") and "fits" in body, body
         scale = float(body.split("scale ")[-1].split(" fits")[0])
         assert 0.3 < scale < 0.7 and tab.state is before
-        page.get_by_text("Placement (SVG/DXF)", exact=True).first.click()
+        fit = page.get_by_role("button", name="Fit into reach")
+        if not fit.is_visible():
+            page.get_by_text("Placement (SVG/DXF)", exact=True).first.click()
         g = tab.worker.generation
-        page.get_by_role("button", name="Fit into reach").click()
-        wait_until(lambda: tab.state.source.filename == "wide.svg", 30, "the drawing placed")
+        press(fit, lambda: tab.state.source.filename == "wide.svg", "the drawing placed")
         wait_until(lambda: tab.worker.generation > g, 30, "the drawing computed")
         assert tab.state.placement.scale <= scale + 1e-12
         assert geometry_problem(tab.state.contour, tab.robot) is None
