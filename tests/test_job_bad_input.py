@@ -1,6 +1,8 @@
 """Jobs, bad input: every refusal names the contour (its index and where it is) and why, exits 2
 with one line and writes nothing; duplicates and overlaps are said, not marked twice."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -58,7 +60,11 @@ def test_a_contour_the_micro_cannot_follow_is_named(tmp_path, capsys, monkeypatc
     monkeypatch.setattr(job, "FIELD_REFINE_ROUNDS", 0)
     msg = refused(tmp_path, capsys, [rect(0.85, 0.15, 0.04, 0.04), rect(0.8, -0.1, 0.2, 0.2)],
                   "--knot-spacing", "5000", "--field-margin", "9", "--order", "drawn")  # fmt: skip
-    assert "field: contour 0 takes the micro out of its field at (888.0, 150.0) mm" in msg
+    m = re.search(
+        r"field: contour 0 takes the micro out of its field at \(([-\d.]+), ([-\d.]+)\) mm", msg
+    )
+    assert m, msg  # a place on contour 0's edge (x 850–890 mm, y 150 mm)
+    assert 850 <= float(m.group(1)) <= 890 and float(m.group(2)) == 150.0, msg
     assert "less the 9.00 mm margin" in msg and "add knots" in msg
 
 

@@ -8,6 +8,7 @@ from mmlib.analysis.job import contour_knots, plan_job
 from mmlib.design import Params
 from mmlib.io.job_io import is_job_csv, job_from_bytes, read_job
 from mmlib.stages.contour import Contour
+from mmlib.stages.knots import auto_knots
 
 SVG = b"""<svg xmlns="http://www.w3.org/2000/svg" width="90mm" height="40mm" viewBox="0 0 90 40">
 <rect x="2" y="2" width="30" height="30" fill="none" stroke="black"/>
@@ -96,3 +97,23 @@ def test_every_contours_knots_back_and_one_added_is_one_more(order, robot):
         more = np.sort(np.append(ks, 0.5 * (ks[k] + ks[k + 1])))
         added = plan_job(cs, p, robot, order=order, knots={i: more})
         assert len(added.knots_s) == n + 1, (i, len(added.knots_s), n)
+
+
+def test_a_contour_wider_than_the_field_has_its_own_designs_knots_in_a_job(robot):
+    """The QA's drawing in drawn order: its four shapes (23–57 mm across; the field is 25.5 mm
+    wide) — the three wider ones carry their own designs' knots, so the job marks at the process
+    speed and beats its part-by-part baseline (with P's knots: 0.415 m/s, 1.170 against 0.955 s)."""
+    cs, _, _ = job_from_bytes(SHAPES, "shapes.svg", robot=robot)
+    p = Params.defaults(robot)
+    res = plan_job(cs, p, robot, order="drawn")
+    field = min(robot.micro.field_half_m)
+    wide = [i for i, c in enumerate(cs) if np.hypot(*np.ptp(c.points, axis=0)) > 2 * field]
+    assert len(wide) == 3
+    for i in wide:
+        c = cs[i]
+        own = auto_knots(c, field, spacing_m=p.knot_spacing_m)
+        got = np.unique(np.round(contour_knots(res, i) % c.length, 9))
+        np.testing.assert_allclose(got, np.unique(np.round(own % c.length, 9)), atol=1e-9)
+    s = res.summary
+    assert s["v_const_m_s"] == pytest.approx(0.53)
+    assert s["duration_s"] < s["part_by_part_duration_s"]

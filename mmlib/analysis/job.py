@@ -2,8 +2,9 @@
 
 The chain: check each contour (reach, size, self-crossing; duplicates dropped and said,
 crossings said) → order (:mod:`mmlib.stages.job_order`) → one path P through the contours and
-their laser-off transitions (:mod:`mmlib.stages.job_path`) → split (the design's knot spacing) →
-plan → micro plan → simulate, as :func:`mmlib.pipeline.run` does for one contour.
+their laser-off transitions (:mod:`mmlib.stages.job_path`) → split (the design's knot spacing;
+a contour wider than the scan field, or one with knots set by hand, carries the knots its own
+design has) → plan → micro plan → simulate, as :func:`mmlib.pipeline.run` does for one contour.
 
 The plan is the time-optimal one under the torque limits with a bound on the spot's speed while
 the laser is on: the marking level v_const (the lower of the process speed and eq 17's bound over
@@ -272,8 +273,12 @@ class _Job:
         field = min(robot.micro.field_half_m)
         try:
             knots = auto_knots(P, field, spacing_m=p.knot_spacing_m)
-            for i, ks in self.knots.items():
-                knots = with_contour_knots(knots, jp, self.contours, self.visits, i, ks)
+            for v in self.visits:  # knots set by hand, or those of a contour's own design
+                ks: Sequence[float] | np.ndarray | None = self.knots.get(v.index)
+                if ks is None and _wider_than_field(self.contours[v.index], field):
+                    ks = auto_knots(self.contours[v.index], field, spacing_m=p.knot_spacing_m)
+                if ks is not None:
+                    knots = with_contour_knots(knots, jp, self.contours, self.visits, v.index, ks)
             spline, path, fc = self._split(P, knots)
             for _ in range(FIELD_REFINE_ROUNDS):  # knots added where the micro would leave
                 if fc is None or fc.ok:
@@ -384,6 +389,16 @@ def _from_job(c: Contour, v: Visit, a: float, b: float, sp: np.ndarray) -> np.nd
     if c.closed:
         return (v.entry_s - local) % L if v.reverse else (v.entry_s + local) % L
     return L - local if v.reverse else local
+
+
+def _wider_than_field(c: Contour, field_half_m: float) -> bool:
+    """A contour the scan field cannot hold whole (its bounding box's diagonal over the field's
+    width): the arm must follow it, and P's knots, placed along the whole job, would fall on its
+    corners by chance, so it gets the knots its own one-contour design has. (Measured: a
+    four-shape drawing of 30–57 mm shapes in drawn order went from 0.415 to 0.53 m/s, 1.170 to
+    0.937 s, faster than part by part. Smaller contours keep P's knots: with their own, parts of
+    10–16 mm fell from 0.43 to 0.27–0.34 m/s, the micro no longer covering them whole.)"""
+    return float(np.hypot(*np.ptp(c.points, axis=0))) > 2.0 * field_half_m
 
 
 def with_contour_knots(knots_P, jp: JobPath, contours, visits, i: int, ks) -> np.ndarray:
