@@ -309,13 +309,13 @@ class DesignerTab:
 
     def _ask_saved(self) -> str | None:
         """The browser's saved design text, asked again while a busy page lets an ask time out."""
-        for ask in range(RESTORE_ASKS):
+        for _ in range(RESTORE_ASKS - 1):
             try:
                 return self.client.local_storage.get_item(SAVED_KEY, timeout=RESTORE_WAIT_S)
             except TimeoutError:
-                if self._closed or ask == RESTORE_ASKS - 1:
+                if self._closed:
                     raise
-        return None
+        return self.client.local_storage.get_item(SAVED_KEY, timeout=RESTORE_WAIT_S)
 
     def new_design(self) -> None:
         """Start over from the reference contour and the default parameters."""

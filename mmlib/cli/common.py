@@ -9,6 +9,10 @@ import sys
 from pathlib import Path
 
 from mmlib.control import Progress
+from mmlib.design import Design
+from mmlib.io import design_file
+from mmlib.model.params import RobotParams
+from mmlib.stages.job_order import JobSpec
 
 
 class UsageError(Exception):
@@ -37,6 +41,15 @@ def check_out_folder(out: str | Path) -> None:
     p = Path(out)
     if p.exists() and not p.is_dir():
         raise UsageError(f"--out {p} is a file, not a folder: give a folder for the results")
+
+
+def read_design(path: str | Path, robot: RobotParams) -> tuple[Design, JobSpec | None]:
+    """A design file given as ``--design`` and its job (None: one contour); a bad one is a
+    UsageError that starts with the file's name."""
+    try:
+        return design_file.read_json(Path(path).read_bytes(), robot)
+    except design_file.DesignFileError as e:
+        raise UsageError(f"{Path(path).name}: {e}") from None
 
 
 def write(path: str | Path | None, text: str) -> None:

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from mmlib.analysis.job import plan_job
-from mmlib.cli.common import UsageError, check_outputs, progress_printer, write
+from mmlib.cli.common import UsageError, check_outputs, progress_printer, read_design, write
 from mmlib.cli.options import (
     add_param_flags,
     add_placement_flags,
@@ -16,7 +16,6 @@ from mmlib.cli.options import (
     placement_from_args,
 )
 from mmlib.design import Params
-from mmlib.io import design_file
 from mmlib.io.export import simulation_csv, summary_json, trajectory_csv
 from mmlib.io.job_io import read_job
 from mmlib.model.params import RobotParams, load_robot
@@ -66,10 +65,7 @@ def load_job(args: argparse.Namespace, robot: RobotParams) -> tuple[list, Params
         name = Path(args.design).name
         if placement is not None or args.as_is:
             raise UsageError("--design carries its placement: leave out the placement flags")
-        try:
-            design, job = design_file.read_json(Path(args.design).read_bytes(), robot)
-        except design_file.DesignFileError as e:
-            raise UsageError(f"{name}: {e}") from None
+        design, job = read_design(args.design, robot)
         if job is None:
             raise UsageError(f"{name}: holds one contour, not a job: use mmlib run --design")
         params = params_from_args(args, design.params)

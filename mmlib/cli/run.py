@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from mmlib.analysis.speed import DEFAULT_KNOT_POLICY, KNOT_POLICIES, max_feasible_speed
-from mmlib.cli.common import UsageError, check_outputs, progress_printer, write
+from mmlib.cli.common import UsageError, check_outputs, progress_printer, read_design, write
 from mmlib.cli.options import (
     add_param_flags,
     add_placement_flags,
@@ -15,7 +15,6 @@ from mmlib.cli.options import (
     placement_from_args,
 )
 from mmlib.design import Design, Params, Source
-from mmlib.io import design_file
 from mmlib.io.calibration_io import read_correction
 from mmlib.io.contour_io import read_contour
 from mmlib.io.export import simulation_csv, summary_json, trajectory_csv
@@ -81,10 +80,7 @@ def load_design(args: argparse.Namespace, robot: RobotParams) -> tuple[Design, t
         if placement is not None:
             raise UsageError("--design carries its placement: leave out the placement flags")
         name = Path(args.design).name
-        try:
-            d, job = design_file.read_json(Path(args.design).read_bytes(), robot)
-        except design_file.DesignFileError as e:
-            raise UsageError(f"{name}: {e}") from None
+        d, job = read_design(args.design, robot)
         notes: tuple[str, ...] = ()
         if job is not None:
             notes = (

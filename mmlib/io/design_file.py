@@ -32,6 +32,7 @@ from mmlib.design import (
     Params,
     Placement,
     Source,
+    check_knots,
 )
 from mmlib.model.params import RobotParams
 from mmlib.stages.contour import Contour, ContourError
@@ -152,10 +153,9 @@ def _job(j: Any, design: Design) -> JobSpec | None:
                 f"job: knots_s_m: {key!r} is not a contour index 0 … {len(contours) - 1}"
             )
         try:
-            Design(contours[i], design.params, ks)  # the same check a design's knots get
-        except (DesignError, TypeError, ValueError) as exc:
+            hand.append((i, check_knots(ks, contours[i])))  # the check a design's knots get
+        except DesignError as exc:
             raise DesignFileError(f"job: knots_s_m: contour {key}: {exc}") from None
-        hand.append((i, tuple(float(v) for v in ks)))
     sel = j.get("selected", 0)
     if isinstance(sel, bool) or not isinstance(sel, int):
         raise DesignFileError(f"job: selected must be a contour index, got {_kind(sel)}")
