@@ -222,6 +222,50 @@ def test_hermite_eval_is_the_numpy_hermite():
         np.testing.assert_allclose(d2, h(sc, 2), rtol=0, atol=1e-12 * np.max(np.abs(d2)))
 
 
+@pytest.mark.parametrize("name", ["paper_fig2.csv", "closed_square.csv"])
+def test_polyline_at_is_contour_at(name, monkeypatch):
+    """P(s) in one compiled pass against Contour.at's numpy, bit for bit: along the path (the
+    segment walked), backwards, in jumps (bisected), beyond both ends (wrapped or clipped)."""
+    c = load_contour(ASSETS_DIR / "contours" / name)
+    L, rng = c.length, np.random.default_rng(3)
+    s = np.concatenate([
+        np.linspace(-0.2 * L, 1.3 * L, 3000), np.linspace(L, 0.0, 500), rng.uniform(-L, 2 * L, 500),
+        c.vertex_s, [0.0, L, 2 * L, -L],
+    ])  # fmt: skip
+    fast, ref = both(lambda: c.at(s), monkeypatch)
+    assert np.array_equal(fast, ref)
+    grid = s[:600].reshape(20, 30)  # any shape, as numpy's
+    assert np.array_equal(*both(lambda: c.at(grid), monkeypatch))
+
+
+def test_plan_sample_is_the_numpy_sample(ref_contour, robot, monkeypatch):
+    """S, Ṡ, S̈ of a plan at the micro times and past its end (at rest there), bit for bit."""
+    r = run(Design(ref_contour), robot)
+    t = np.concatenate([np.arange(0.0, r.plan.duration + 5e-3, 1e-4), [-1.0, 0.3, 0.1]])
+    fast, ref = both(lambda: r.plan.sample(t), monkeypatch)
+    for a, b in zip(fast, ref, strict=True):
+        assert np.array_equal(a, b)
+    assert fast[1][-4] == 0.0 and fast[2][-4] == 0.0  # past the end
+
+
+def test_spot_error_is_the_numpy_spot(ref_contour, robot, monkeypatch):
+    """The simulated spot and its error in one pass (cos, sin of the arm angles by their series
+    between macro periods) against kinematics.spot and hypot, to 1e-15 m."""
+    from mmlib.model.kinematics import spot
+
+    r = run(Design(ref_contour), robot)
+    rng = np.random.default_rng(4)
+    theta = r.sim.theta + rng.normal(0.0, 0.03, r.sim.theta.shape)  # some jumps past 0.05 rad
+    theta_m, target = r.sim.theta_m_deg, r.traj.spot
+    mp, up = robot.macro, robot.micro
+    got, err = kernels.spot_error(
+        theta, theta_m, target, np.array([mp.l1_m, mp.l2_m]), np.array([up.d1_m, up.d2_m]), 10
+    )
+    want = spot(theta, theta_m, mp, up)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(err, np.hypot(*(want - target).T), rtol=0, atol=1e-15)
+
+
 def test_one_shot_interprets_only_short_work_in_a_process_without_numba(monkeypatch):
     """The choice itself: short work, numba not loaded and MMLIB_JIT unset, else compiled."""
     monkeypatch.delenv(kernels.JIT_ENV, raising=False)

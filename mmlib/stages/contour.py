@@ -13,8 +13,11 @@ from functools import cached_property
 
 import numpy as np
 
+from mmlib.stages.kernels import compiled, polyline_at
+
 DEFAULT_CORNER_DEG = 20.0
 SCALAR_SEGMENTS = 64  # a single point is projected in plain Python onto this many segments
+KERNEL_MIN_POINTS = 64  # fewer points: numpy's per-call cost is about the kernel's dispatch
 
 
 class ContourError(ValueError):
@@ -100,6 +103,10 @@ class Contour:
 
     def at(self, s: np.ndarray) -> np.ndarray:
         """Point(s) P(s), shape (..., 2)."""
+        s = np.asarray(s, dtype=float)
+        if s.size >= KERNEL_MIN_POINTS and compiled():  # one pass instead of a dozen temporaries
+            flat = polyline_at(s.ravel(), self.vertex_s, self.path_points, float(self.closed))
+            return np.asarray(flat).reshape(*s.shape, 2)
         s = self._wrap(s)
         i = self.segment_index(s)
         vs, pp = self.vertex_s, self.path_points

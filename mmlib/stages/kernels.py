@@ -114,14 +114,21 @@ def one_shot(motion_s: float | None) -> Iterator[bool]:
 
 
 def _plain(a: np.ndarray) -> np.ndarray:
-    """A writable C-contiguous float64 array (a copy only when ``a`` is not one already): numba
-    compiles one machine code per argument type, and read-only or strided arrays are other types."""
-    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+    """A read-only C-contiguous float64 array (a copy only when ``a`` is not C-contiguous
+    float64): numba compiles one machine code per argument type, and writable, read-only or
+    strided arrays are three types. Read-only, not writable, is the one type every array can
+    take without a copy (the plan's and the trajectory's arrays are read-only; copying them at
+    each call cost about 1 ms of the 16 ms reference run). No kernel writes to its inputs."""
+    if a.dtype != np.float64 or not a.flags.c_contiguous:
+        a = np.array(a, dtype=np.float64, order="C")
+    elif a.flags.writeable:
+        a = a.view()
+    else:
         return a
-    return np.array(a, dtype=np.float64, order="C")
+    a.setflags(write=False)
+    return a
 
 
-# --- macro: eq 24 in closed loop on the rigid arm ----------------------------------------------
 @kernel
 def macro_loop(base, kp, kv, lim, D, T, n_sub, lsb, r0, x0):
     """PD + feedforward (eq 24) at the macro period, torques clipped, the arm integrated by RK4.
@@ -214,16 +221,22 @@ def arm_path(S, Sd, Sdd, knot_S, knot_xy, knot_M, lengths, D, elbow, spot, galvo
     D11, D12, D22 = D[0], D[1], D[2]
     theta, omega, alpha = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
     tau, tip = np.empty((n, 2)), np.empty((n, 2))
+    i = 1  # the first knot beyond s (searchsorted, side right), kept in 1 … m − 1
     for r in range(n):
         s = min(max(S[r], 0.0), knot_S[m - 1])
-        lo, hi = 0, m  # the first knot beyond s (searchsorted, side right), kept in 1 … m − 1
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if knot_S[mid] > s:
-                hi = mid
+        # the rows move along S: the previous row's interval, else its neighbour, else bisect
+        if not (knot_S[i - 1] <= s and (i == m - 1 or s < knot_S[i])):
+            if i < m - 1 and knot_S[i] <= s and (i == m - 2 or s < knot_S[i + 1]):
+                i += 1
             else:
-                lo = mid + 1
-        i = min(max(lo, 1), m - 1)
+                lo, hi = 0, m
+                while lo < hi:
+                    mid = (lo + hi) // 2
+                    if knot_S[mid] > s:
+                        hi = mid
+                    else:
+                        lo = mid + 1
+                i = min(max(lo, 1), m - 1)
         h = knot_S[i] - knot_S[i - 1]
         a = (knot_S[i] - s) / h
         b = 1.0 - a
@@ -246,17 +259,17 @@ def arm_path(S, Sd, Sdd, knot_S, knot_xy, knot_M, lengths, D, elbow, spot, galvo
         ex, ey = l1 + l2 * cr, l2 * sr
         t1 = math.atan2(py, px) - math.atan2(ey, ex)
         t2 = t1 + rel
-        dist, rho = math.sqrt(px * px + py * py), math.sqrt(ex * ex + ey * ey)
-        cf, sf, cp, sp = px / dist, py / dist, ex / rho, ey / rho
-        c1, s1 = cf * cp + sf * sp, sf * cp - cf * sp
+        idr = 1.0 / (math.sqrt(px * px + py * py) * math.sqrt(ex * ex + ey * ey))
+        # cos, sin of φ − ψ from the unnormalised (px, py), (ex, ey): one division for both norms
+        c1, s1 = (px * ex + py * ey) * idr, (py * ex - px * ey) * idr
         c2, s2 = c1 * cr - s1 * sr, s1 * cr + c1 * sr
-        det = l1 * l2 * (s2 * c1 - s1 * c2)
-        f1 = l2 * (c2 * dx + s2 * dy) / det  # f_sp = J⁻¹ P_s (eq 10)
-        f2 = -l1 * (c1 * dx + s1 * dy) / det
+        inv = 1.0 / (l1 * l2 * (s2 * c1 - s1 * c2))  # 1 / det J: one division, not four
+        f1 = l2 * (c2 * dx + s2 * dy) * inv  # f_sp = J⁻¹ P_s (eq 10)
+        f2 = -l1 * (c1 * dx + s1 * dy) * inv
         vx = qx + l1 * c1 * f1 * f1 + l2 * c2 * f2 * f2  # P_ss − f_spᵀ H f_sp
         vy = qy + l1 * s1 * f1 * f1 + l2 * s2 * f2 * f2
-        g1 = l2 * (c2 * vx + s2 * vy) / det  # f_sh
-        g2 = -l1 * (c1 * vx + s1 * vy) / det
+        g1 = l2 * (c2 * vx + s2 * vy) * inv  # f_sh
+        g2 = -l1 * (c1 * vx + s1 * vy) * inv
         v, u = Sd[r], Sdd[r]
         w1, w2 = f1 * v, f2 * v
         a1, a2 = f1 * u + g1 * v * v, f2 * u + g2 * v * v
@@ -304,6 +317,72 @@ def estimated_offsets(theta, e_k, de_k, span, dt, os_, target, lengths):
             off[k, j, 0] = c2 * dx + s2 * dy
             off[k, j, 1] = c2 * dy - s2 * dx
     return off
+
+
+@kernel
+def polyline_at(s_in, vs, pp, closed):
+    """P(s) (n, 2) of the polyline through pp (N, 2) at cumulative arc lengths vs (N,), closed
+    (1.0) or open (0.0), at arc lengths s_in (n,): :meth:`mmlib.stages.contour.Contour.at`, the
+    same arithmetic. The segment is walked from the previous point's (queries along a path move
+    a few segments at a time) and bisected after a jump."""
+    n, m = s_in.shape[0], vs.shape[0]
+    length = vs[m - 1]
+    out = np.empty((n, 2))
+    g = 0
+    for r in range(n):
+        s = s_in[r]
+        if closed > 0.0:  # wrapped as np.mod does, s = L kept at the end
+            q = s % length
+            s = length if q == 0.0 and s > 0.0 else q
+        else:
+            s = min(max(s, 0.0), length)
+        # searchsorted(vs, s, side="right") − 1, kept in 0 … m − 2
+        if not (vs[g] <= s and (g == m - 2 or s < vs[g + 1])):
+            lo, hi = 0, m
+            if g + 8 < m and vs[g] <= s < vs[g + 8]:  # a few segments on: bisect only those
+                lo, hi = g, g + 8
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if vs[mid] > s:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            g = min(max(lo - 1, 0), m - 2)
+        u = (s - vs[g]) / (vs[g + 1] - vs[g])
+        out[r, 0] = pp[g, 0] * (1.0 - u) + pp[g + 1, 0] * u
+        out[r, 1] = pp[g, 1] * (1.0 - u) + pp[g + 1, 1] * u
+    return out
+
+
+@kernel
+def plan_sample(t_in, pt, pS, sdot, sddot, duration):
+    """S, Ṡ, S̈ (n,) at times t_in of a plan with grid times pt (N,), grid points pS, speeds sdot
+    (N,) and constant accelerations sddot (N − 1,) on its intervals:
+    :meth:`mmlib.stages.planner.PlanResult.sample`, the same arithmetic, its interval walked
+    from the previous time's and bisected after a jump."""
+    n, m = t_in.shape[0], pt.shape[0]
+    S, Sd, Sdd = np.empty(n), np.empty(n), np.empty(n)
+    k = 0
+    for r in range(n):
+        t = min(max(t_in[r], 0.0), duration)
+        # searchsorted(pt, t, side="right") − 1, kept in 0 … m − 2
+        if not (pt[k] <= t and (k == m - 2 or t < pt[k + 1])):
+            lo, hi = 0, m
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if pt[mid] > t:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            k = min(max(lo - 1, 0), m - 2)
+        tau = t - pt[k]
+        v0, u = sdot[k], sddot[k]
+        S[r] = min(pS[k] + v0 * tau + 0.5 * u * (tau * tau), pS[m - 1])
+        if t_in[r] > duration:
+            Sd[r], Sdd[r] = 0.0, 0.0
+        else:
+            Sd[r], Sdd[r] = max(v0 + u * tau, 0.0), u
+    return S, Sd, Sdd
 
 
 # the Taylor series' factors as products (a division costs some 15 multiplications' time)
@@ -382,25 +461,65 @@ def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, le
 
 
 @kernel
-def galvo_inverse(y, coef, h, os_):
-    """The galvo's inverse model a ÿ + b ẏ + k y = g k u on wanted angles y (K, 2·os + 3, 2) at
-    the half-steps from k·os − ½ to k·os + os + ½ of each macro period (deg): per axis coef
-    (2, 4) = inertia, damping, stiffness, input coefficient; ÿ the second difference at the
-    half-steps around each hold interval, ẏ the difference across it (the numpy path of
-    :func:`mmlib.stages.simulate._micro_commands_feedforward`). Returns u (K·os + 1, 2) (V), the
-    last row repeated."""
-    K = y.shape[0]
+def spot_error(theta, theta_m, target, lengths, galvo, every):
+    """The spot fk(θ) + R(θ2)(d1 tan 2θm1, d2 tan 2θm2) (n, 2) of arm angles theta (n, 2) (rad)
+    and mirror angles theta_m (n, 2) (deg), and its distance (n,) from target (n, 2):
+    :func:`mmlib.model.kinematics.spot` and the error, in one pass. cos and sin of θ are libm's
+    every ``every`` rows (a macro period) and, between, those of the small difference by its
+    Taylor series, as :func:`polyline_offsets` (|δ| ≥ 0.05 rad: libm's again)."""
+    n = theta.shape[0]
+    l1, l2, d1, d2 = lengths[0], lengths[1], galvo[0], galvo[1]
+    spot = np.empty((n, 2))
+    err = np.empty(n)
+    a1 = a2 = ca1 = sa1 = ca2 = sa2 = 0.0
+    deg = math.pi / 180.0
+    for r in range(n):
+        t1, t2 = theta[r, 0], theta[r, 1]
+        e1, e2 = t1 - a1, t2 - a2
+        if r % every == 0 or abs(e1) >= 0.05 or abs(e2) >= 0.05:
+            a1, a2 = t1, t2
+            ca1, sa1, ca2, sa2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
+            c1, s1, c2, s2 = ca1, sa1, ca2, sa2
+        else:
+            z = e1 * e1
+            cd = 1.0 - z * C2 * (
+                1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90)))
+            )
+            sd = e1 * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
+            c1, s1 = ca1 * cd - sa1 * sd, sa1 * cd + ca1 * sd
+            z = e2 * e2
+            cd = 1.0 - z * C2 * (
+                1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90)))
+            )
+            sd = e2 * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
+            c2, s2 = ca2 * cd - sa2 * sd, sa2 * cd + ca2 * sd
+        ox = d1 * math.tan(2.0 * (theta_m[r, 0] * deg))
+        oy = d2 * math.tan(2.0 * (theta_m[r, 1] * deg))
+        x = (l1 * c1 + l2 * c2) + (c2 * ox - s2 * oy)
+        y = (l1 * s1 + l2 * s2) + (s2 * ox + c2 * oy)
+        spot[r, 0], spot[r, 1] = x, y
+        err[r] = math.hypot(x - target[r, 0], y - target[r, 1])
+    return spot, err
+
+
+@kernel
+def galvo_inverse(yh, yi, coef, h, os_):
+    """The galvo's inverse model a ÿ + b ẏ + k y = g k u on the angles wanted in each macro
+    period (deg): yh (K, os + 2, 2) at the half-steps k·os − ½ … k·os + os + ½, yi (K, os + 1, 2)
+    at the rows k·os … k·os + os; per axis coef (2, 4) = inertia, damping, stiffness, input
+    coefficient. ÿ is the second difference at the half-steps around each hold interval, ẏ the
+    difference across it (the numpy path of :func:`mmlib.stages.simulate._servo_inverse`).
+    Returns u (K·os + 1, 2) (V), the last row repeated."""
+    K = yh.shape[0]
     u = np.empty((K * os_ + 1, 2))
     h2 = h * h
     for c in range(2):
         a, b, k, g = coef[c, 0], coef[c, 1], coef[c, 2], coef[c, 3]
         for q in range(K):
             for j in range(os_):
-                d = 2 * j
-                y_mh, y_n, y_ph = y[q, d, c], y[q, d + 1, c], y[q, d + 2, c]
-                y_n1, y_3h = y[q, d + 3, c], y[q, d + 4, c]
+                y_mh, y_ph, y_3h = yh[q, j, c], yh[q, j + 1, c], yh[q, j + 2, c]
                 dd = (y_3h - 2 * y_ph + y_mh) / h2
-                dv = (y_n1 - y_n) / h
+                dv = (yi[q, j + 1, c] - yi[q, j, c]) / h
                 u[q * os_ + j, c] = (a * dd + b * dv + k * y_ph) / g
         u[K * os_, c] = u[K * os_ - 1, c]
     return u
@@ -633,6 +752,9 @@ __all__ = [
     "hermite_eval",
     "kernel",
     "macro_loop",
+    "plan_sample",
+    "polyline_at",
     "polyline_offsets",
+    "spot_error",
     "tridiagonal_solve",
 ]

@@ -194,10 +194,17 @@ def _residual_by_interval(contour: Contour, knots: np.ndarray) -> np.ndarray | N
         return None
     L = contour.length
     s = np.union1d(np.linspace(0.0, L, math.ceil(L / CHECK_STEP_M) + 1), contour.vertex_s)
-    r = np.linalg.norm(micro_residual(contour, spline, s), axis=1)
-    k = np.clip(np.searchsorted(knots, s, side="right") - 1, 0, len(knots) - 2)
+    d = micro_residual(contour, spline, s)
+    r = np.hypot(d[:, 0], d[:, 1])
+    # the samples are sorted: each interval's are one run (maximum.reduceat, not maximum.at,
+    # which costs 0.1 ms here); an interval without samples keeps 0
+    start = np.searchsorted(s, knots[:-1], side="left")
+    start[0] = 0
+    end = np.append(start[1:], len(s))
     worst = np.zeros(len(knots) - 1)
-    np.maximum.at(worst, k, r)
+    has = end > start
+    if has.any():
+        worst[has] = np.maximum.reduceat(r, start[has])
     return worst
 
 

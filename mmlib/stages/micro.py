@@ -45,6 +45,8 @@ class Trajectory:
     laser_on: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False)
     power_rel: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False)
     contour_id: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False)
+    # the mirror angles are a field correction's command, not the nominal galvo_ik(micro)
+    corrected: bool = False
 
     @property
     def duration(self) -> float:
@@ -57,8 +59,9 @@ class Trajectory:
 
     def field_violation(self, margin_m: float = 0.0) -> np.ndarray:
         """Rows whose offset leaves the field shrunk by ``margin_m``."""
-        lim = np.asarray(self.field_half_m) - margin_m
-        return np.any(np.abs(self.micro) > lim[None, :] * (1 + 1e-9), axis=1)
+        lim = (np.asarray(self.field_half_m) - margin_m) * (1 + 1e-9)
+        a = np.abs(self.micro)
+        return (a[:, 0] > lim[0]) | (a[:, 1] > lim[1])  # per column: any(axis=1) is 10× slower
 
 
 def with_correction(
@@ -67,7 +70,7 @@ def with_correction(
     """The same plan with the mirror angles of the corrected commands (the spot offsets kept)."""
     theta_m = galvo_ik(correction.command(traj.micro), robot.micro)
     theta_m.setflags(write=False)
-    return dataclasses.replace(traj, theta_m_deg=theta_m)
+    return dataclasses.replace(traj, theta_m_deg=theta_m, corrected=True)
 
 
 def micro_times(duration_s: float, robot: RobotParams) -> np.ndarray:
@@ -109,6 +112,14 @@ def _arm(
     elif correction is not None or len(ang) == 0:
         ang = galvo_ik(correction.command(off) if correction is not None else off, up)
     return theta, omega, alpha, tau, tip, off, ang
+
+
+def rest_offsets(spline: Spline, robot: RobotParams, S: np.ndarray, spot: np.ndarray) -> np.ndarray:
+    """The micro offsets (n, 2) that put the spot on ``spot`` with the arm on P_M at S: the
+    planned offset along the contour before any timing (the field check's), in the compiled
+    pass of the micro plan when the kernels are on."""
+    zero = np.zeros(len(S))
+    return _arm(spline, robot, np.asarray(S, dtype=float), zero, zero, spot, None)[5]
 
 
 def plan_trajectory(
@@ -186,4 +197,4 @@ def trajectory_at(
         a.setflags(write=False)
     cid = np.zeros(len(t))
     cid.setflags(write=False)
-    return Trajectory(*arrays, up.field_half_m, *extra, cid)
+    return Trajectory(*arrays, up.field_half_m, *extra, cid, corr is not None)

@@ -22,6 +22,7 @@ from mmlib.model.kinematics import fk, galvo_fk, galvo_ik, micro_offset, rot
 from mmlib.model.kinematics import spot as spot_position
 from mmlib.model.params import MacroParams, MicroParams, RobotParams
 from mmlib.model.scanner import (
+    Head,
     IdealHead,
     ScannerModel,
     ScannerPlant,
@@ -37,6 +38,7 @@ from mmlib.stages.kernels import (
     hermite_dense,
     macro_loop,
     polyline_offsets,
+    spot_error,
 )
 from mmlib.stages.micro import Trajectory
 
@@ -342,10 +344,18 @@ def _micro_commands_interp(traj, run, robot, model: ScannerModel, target_at=None
     return cmd / np.array([sv.gain_deg_per_V for sv in model.servos])
 
 
-def _micro_commands_feedforward(
-    traj, run, robot, model: ScannerModel, target_at=None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse galvo model on the predicted wanted angles, averaged over each hold interval.
+def _half_steps(os_: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row offsets of one macro period's wanted angles: the half-steps k·os − ½ … k·os + os + ½
+    and the rows k·os … k·os + os between them."""
+    return np.arange(-1, 2 * os_ + 2, 2) / 2.0, np.arange(os_ + 1, dtype=float)
+
+
+def _servo_inverse(
+    yh: np.ndarray, yi: np.ndarray, model: ScannerModel, robot: RobotParams
+) -> np.ndarray:
+    """Commands (K·os + 1, 2) (V) from the angles (deg) wanted in each macro period at its
+    half-steps k·os − ½ … k·os + os + ½ (yh, (K, os + 2, 2)) and rows k·os … k·os + os (yi,
+    (K, os + 1, 2)).
 
     u[n] holds over [t_n, t_n + h]. The continuous inverse a ÿ + b ẏ + k y is weighted by a hat
     of half-width h centred on the interval: its ÿ term becomes the second difference of y at
@@ -354,25 +364,34 @@ def _micro_commands_feedforward(
     own servo model (``model.servos``: identified by calibration, or the robot file's).
     """
     os_ = robot.oversample
-    up = robot.micro
-    h = up.period_s
-    span = np.arange(-1, 2 * os_ + 2) / 2.0  # half-steps from k·os − ½ to k·os + os + ½
-    y = _predicted_targets(
-        traj, run, robot, MicroMode.FEEDFORWARD, span, target_at, model.correction
-    )
+    h = robot.micro.period_s
     if compiled():  # one pass instead of a dozen strided temporaries per axis
         coef = np.array([[sv.inertia, sv.damping, sv.stiffness, sv.input_coeff]
                          for sv in model.servos])  # fmt: skip
-        return galvo_inverse(y, coef, h, os_), y[:, 1]
+        return np.asarray(galvo_inverse(yh, yi, coef, h, os_))
     cols = []
-    for c, sv in enumerate(model.servos):  # span index 2j + 1 is t_n, n = k·os + j
-        yc = y[..., c]
-        y_mh, y_n, y_ph, y_n1, y_3h = (yc[:, d : d + 2 * os_ : 2] for d in range(5))
+    for c, sv in enumerate(model.servos):
+        y_mh, y_ph, y_3h = (yh[:, d : d + os_, c] for d in range(3))
+        y_n, y_n1 = (yi[:, d : d + os_, c] for d in range(2))
         ddval = (y_3h - 2 * y_ph + y_mh) / h**2
         dval = (y_n1 - y_n) / h
         cols.append((sv.inertia * ddval + sv.damping * dval + sv.stiffness * y_ph) / sv.input_coeff)
     u = _columns(cols).reshape(-1, 2)
-    return np.vstack([u, u[-1:]]), y[:, 1]  # commands, and the angles wanted at each t_k
+    return np.vstack([u, u[-1:]])
+
+
+def _micro_commands_feedforward(
+    traj, run, robot, model: ScannerModel, target_at=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse galvo model (:func:`_servo_inverse`) on the angles wanted at each macro sample's
+    half-steps and rows, predicted from its measured error (eq 25); returns the commands and the
+    angles wanted at each t_k."""
+    half, rows = (
+        _predicted_targets(traj, run, robot, MicroMode.FEEDFORWARD, span, target_at,
+                           model.correction)
+        for span in _half_steps(robot.oversample)
+    )  # fmt: skip
+    return _servo_inverse(half, rows, model, robot), rows[:, 0]
 
 
 def planned_commands(
@@ -380,15 +399,44 @@ def planned_commands(
 ) -> np.ndarray:
     """The galvo commands (V, (n, 2)) the controller's feedforward gives when the arm is exactly
     on its plan (eq 26 with no measured error): the voltage the plan itself needs, before the
-    online correction of the arm's error (eq 25) and before any clipping."""
+    online correction of the arm's error (eq 25) and before any clipping.
+
+    With no error to predict, the angles wanted at the rows are the plan's own offsets' (the
+    nominal scanner's, no correction: ``traj.micro``); only the half-steps between rows are
+    evaluated, as the controller would (12 points a macro period instead of 23)."""
     os_ = robot.oversample
     K = (len(traj.t) - 1) // os_
     theta = np.ascontiguousarray(traj.theta[: K * os_ + 1 : os_])
     none = np.zeros(0)
     run = MacroRun(theta, np.zeros_like(theta), np.zeros((K, 2)), none, none, none, 0.0)
     model = ScannerModel(nominal_servos(robot.micro))
-    u, _ = _micro_commands_feedforward(traj, run, robot, model, target_at)
-    return np.asarray(u)
+    half = _predicted_targets(
+        traj, run, robot, MicroMode.FEEDFORWARD, _half_steps(os_)[0], target_at
+    )
+    rows = traj.theta_m_deg if not traj.corrected else galvo_ik(traj.micro, robot.micro)
+    rows = np.ascontiguousarray(rows[: K * os_ + 1], dtype=float)
+    per_period = np.lib.stride_tricks.as_strided(  # rows k·os … k·os + os of each period, a view
+        rows, (K, os_ + 1, 2), (os_ * rows.strides[0], *rows.strides), writeable=False
+    )
+    return _servo_inverse(half, per_period, model, robot)
+
+
+def _spot_error(
+    theta: np.ndarray, theta_m: np.ndarray, target: np.ndarray, mp: MacroParams, head: Head,
+    os_: int,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The spot ([P1] §5: the macro tip plus the head's offset turned by θM2) and its distance
+    from ``target``; an ideal head's in one compiled pass when the kernels are on."""
+    if isinstance(head, IdealHead):
+        up = head.micro
+        if compiled():  # one pass instead of some twenty temporaries of every row
+            out = spot_error(theta, theta_m, target, np.array([mp.l1_m, mp.l2_m]),
+                             np.array([up.d1_m, up.d2_m]), os_)  # fmt: skip
+            return out[0], out[1]
+        spot = spot_position(theta, theta_m, mp, up)  # fk + rot(θM2, offset), cos, sin once
+    else:
+        spot = fk(theta, mp) + rot(theta[:, 1], head.offset(theta_m))
+    return spot, np.hypot(spot[:, 0] - target[:, 0], spot[:, 1] - target[:, 1])
 
 
 def simulate(
@@ -443,7 +491,8 @@ def simulate(
         u, theta_m = _galvo_run(u_cmd, true.micro, vmax, wanted, gain, os_, real.servos)
         u_sat = 0.0
         if opt.voltage_limit:
-            u_sat = float(np.mean(np.any(np.abs(u) >= up.voltage_limit_V, axis=1)))
+            a, lim_V = np.abs(u), up.voltage_limit_V  # per column: any(axis=1) costs 10× this
+            u_sat = float(np.count_nonzero((a[:, 0] >= lim_V) | (a[:, 1] >= lim_V))) / len(a)
         # the mirrors stop at their mechanical range
         lim = true.micro.mirror_limit_deg
         theta_m = np.clip(theta_m, -lim, lim)
@@ -451,11 +500,7 @@ def simulate(
         u = np.zeros((len(t), 2))
         theta_m = np.zeros((len(t), 2))
         u_sat = 0.0
-    if isinstance(real.head, IdealHead):  # fk + rot(θM2, offset) with cos, sin computed once
-        spot = spot_position(theta, theta_m, mp, real.head.micro)
-    else:
-        spot = fk(theta, mp) + rot(theta[:, 1], real.head.offset(theta_m))  # [P1] §5
-    err = np.hypot(spot[:, 0] - traj.spot[:, 0], spot[:, 1] - traj.spot[:, 1])
+    spot, err = _spot_error(theta, theta_m, traj.spot, mp, real.head, os_)
     return SimResult(t, spot, traj.spot, err, theta, tau, theta_m, u, run.saturated_fraction, u_sat)
 
 

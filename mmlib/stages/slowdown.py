@@ -91,9 +91,12 @@ def new_dips(
     does not change with speed; the θ̇ term scales with it, the corner impulse of θ̈ too, the
     curvature part of θ̈ with its square, so this share is enough or more)."""
     allowed = VOLTAGE_RESERVE * limit_V
+    a = np.abs(u)
+    over = (a[:, 0] > allowed) | (a[:, 1] > allowed)  # per column: any(axis=1) costs 10× this
+    dips: list[Dip] = []
+    if not over.any():
+        return dips
     static = np.column_stack([theta_m_deg[:, c] / sv.gain_deg_per_V for c, sv in enumerate(servos)])
-    over = np.any(np.abs(u) > allowed, axis=1)
-    dips = []
     for rows in _spans(np.flatnonzero(over), s):
         dyn = u[rows] - static[rows]  # u = static + f·dyn at the share f of the speed
         room = np.maximum(allowed - np.sign(dyn) * static[rows], 0.0)

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mmlib.model.kinematics import ik, micro_offset
 from mmlib.model.params import RobotParams
 from mmlib.stages.contour import Contour, self_intersections
+from mmlib.stages.micro import rest_offsets
 from mmlib.stages.split import Spline
 
 # the folded arm is singular at radius |l1 − l2|: keep the contour this far outside it
@@ -183,9 +183,7 @@ def check_field(
     """The micro offset P − P_M in the forearm frame at the planned macro pose; ``s_to_S``: the
     s ↔ S correspondence (default: the spline's, linear between knots)."""
     s = np.unique(np.concatenate([contour.resample(step_m), spline.knots_s]))
-    P_M = spline.evaluate((s_to_S or spline.s_to_S)(s))
-    theta = ik(P_M, robot.macro)
-    off = micro_offset(contour.at(s), theta, robot.macro)
+    off = rest_offsets(spline, robot, (s_to_S or spline.s_to_S)(s), contour.at(s))
     return FieldCheck(s, off, robot.micro.field_half_m, margin_m)
 
 
