@@ -22,9 +22,8 @@ import numpy as np
 
 from mmlib.design import Design, Params
 from mmlib.io.contour_io import load_contour
-from mmlib.model.kinematics import spot as spot_position
 from mmlib.model.params import load_robot
-from mmlib.model.scanner import ScannerModel, nominal_servos
+from mmlib.model.scanner import IdealHead, ScannerModel, nominal_servos
 from mmlib.pipeline import run
 from mmlib.resources import ASSETS_DIR
 from mmlib.stages import kernels
@@ -79,6 +78,7 @@ def main() -> None:
     mrun = sim.simulate_macro(traj, robot)
     theta = sim.hermite(traj.t, mrun.sub_t, mrun.sub_theta, mrun.sub_omega)
     model = ScannerModel(nominal_servos(robot.micro))  # the simulation's default controller side
+    head = IdealHead(robot.micro)  # and its default head
     u, wanted = sim._micro_commands_feedforward(traj, mrun, robot, model, contour.at)
     _, theta_m = sim._galvo_run(u, robot.micro, robot.micro.voltage_limit_V)
     r = a.repeat
@@ -90,8 +90,7 @@ def main() -> None:
         return sim._micro_commands_feedforward(traj, m, robot, model, contour.at)
 
     def error(theta, theta_m):
-        spot = spot_position(theta, theta_m, robot.macro, robot.micro)
-        return np.hypot(spot[:, 0] - traj.spot[:, 0], spot[:, 1] - traj.spot[:, 1])
+        return sim._spot_error(theta, theta_m, traj.spot, robot.macro, head, robot.oversample)
 
     def volts():
         return sim.planned_commands(traj, robot, contour.at)
@@ -116,7 +115,7 @@ def main() -> None:
             ("macro state every 0.1 ms (Hermite)", lambda: dense(mrun)),
             ("micro targets + galvo inverse (eqs 25–26, kernels)", lambda: commands(mrun)),
             ("galvo at 10 kHz, voltage limit (kernel)", lambda: sim._galvo_run(u, robot.micro, 10.0)),
-            ("spot and error", lambda: error(theta, theta_m)),
+            ("spot and error (kernel)", lambda: error(theta, theta_m)),
         ],
     }  # fmt: skip
     stage_ms = {
