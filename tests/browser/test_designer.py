@@ -175,7 +175,9 @@ def test_export_waits_for_a_running_computation(page):
 
 def test_a_saved_design_runs_headless_to_the_designers_export(page, tmp_path):
     """Issue 11: "Save design" run through ``mmlib run --design`` (a new process, as a user runs
-    it) gives the trajectory the designer's "Export trajectory CSV" gives, to 1e-9."""
+    it) gives the trajectory the designer's "Export trajectory CSV" gives, to the CSV's last
+    printed digit (a one-shot run takes the interpreted kernels, which agree with the designer's
+    compiled ones to about 1e-13: enough to round the ninth decimal the other way now and then)."""
     import subprocess
     import sys
 
@@ -191,7 +193,7 @@ def test_a_saved_design_runs_headless_to_the_designers_export(page, tmp_path):
     subprocess.run([*cmd, "--quiet"], check=True, timeout=300)
     header, a = read_csv(str(out))
     assert header == exported[0] and a.shape == exported[1].shape
-    np.testing.assert_allclose(a, exported[1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a, exported[1], rtol=0, atol=1.5e-9)
 
 
 def test_save_and_load_design(page):
