@@ -25,6 +25,8 @@ import viser.transforms as vtf
 
 from mmlib.dualarm.model import ARM_FILES, SENSE, ArmParams
 
+from .scene import add_solid
+
 ORIGIN = (-1.1, 2.8, 0.9)  # world position of arm a's shoulder (beside the macro-micro grid)
 FLOOR_Z = -0.9  # floor height in the dual-arm frame (world z = 0)
 ARM_COLORS = {"a": (200, 120, 40), "b": (60, 120, 200)}
@@ -100,14 +102,14 @@ class DualArmScene:
             ped = trimesh.creation.cylinder(radius=0.09, height=h, sections=24)
             ped.apply_translation((x, p.base_y_m, FLOOR_Z + h / 2))
             ped.visual.face_colors = (90, 90, 100, 255)
-            sc.add_mesh_trimesh(f"{root}/pedestal", ped)
+            add_solid(sc, f"{root}/pedestal", ped)
             sc.add_label(
                 f"{root}/label",
                 "a: PUMA 562" if key == "a" else "b: PUMA 760",
                 position=(x, p.base_y_m, p.base_z_m + 0.25),
             )
             j2 = sc.add_frame(f"{root}/j2", position=(x, p.base_y_m, p.base_z_m), show_axes=False)
-            sc.add_mesh_trimesh(f"{root}/j2/upper", _box((0, 0, 0), (0, p.a2_m, 0), 0.08, c))
+            add_solid(sc, f"{root}/j2/upper", _box((0, 0, 0), (0, p.a2_m, 0), 0.08, c))
             j3 = sc.add_frame(f"{root}/j2/j3", position=(0.0, p.a2_m, 0.0), show_axes=False)
             fore = trimesh.util.concatenate(
                 [
@@ -116,14 +118,14 @@ class DualArmScene:
                 ]
             )
             assert isinstance(fore, trimesh.Trimesh)  # boxes concatenate to a mesh
-            sc.add_mesh_trimesh(f"{root}/j2/j3/fore", fore)
+            add_solid(sc, f"{root}/j2/j3/fore", fore)
             grip = _box((0, p.a3_m, p.d4_m), (0, p.a3_m, p.d4_m + p.tool_m), 0.045, (40, 40, 40))
-            sc.add_mesh_trimesh(f"{root}/j2/j3/gripper", grip)
+            add_solid(sc, f"{root}/j2/j3/gripper", grip)
             self.joints[key] = (j2, j3)
         span = self.x["b"] - self.x["a"]
         bar = trimesh.creation.box(extents=(span - 0.05, 0.035, 0.035))
         bar.visual.face_colors = (200, 40, 60, 255)
-        self.bar = sc.add_mesh_trimesh("/dualarm/bar", bar, position=(xm, 0.6, -0.14))
+        self.bar = add_solid(sc, "/dualarm/bar", bar, position=(xm, 0.6, -0.14))
         self.pose_q(np.array([*self.arms["a"].q_init_rad, *self.arms["b"].q_init_rad]))
 
     @property

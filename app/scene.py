@@ -44,6 +44,19 @@ def _box(
     return m
 
 
+def add_solid(scene: Any, name: str, mesh: trimesh.Trimesh, **kw: Any) -> Any:
+    """A one-colour mesh as a plain (non-metallic) standard material, no shadows. A trimesh goes
+    to the browser as glTF, whose material is fully metallic unless it says otherwise: without
+    an environment map to reflect (see :class:`SceneView`) its faces came out black."""
+    visual = mesh.visual
+    assert isinstance(visual, trimesh.visual.ColorVisuals)  # every mesh here is one colour
+    rgb = tuple(int(v) for v in np.asarray(visual.face_colors)[0][:3])
+    return scene.add_mesh_simple(
+        name, np.asarray(mesh.vertices, dtype=np.float32), np.asarray(mesh.faces, dtype=np.uint32),
+        color=rgb, flat_shading=True, cast_shadow=False, receive_shadow=False, **kw,
+    )  # fmt: skip
+
+
 def arm_meshes(robot: RobotParams) -> dict[str, trimesh.Trimesh]:
     """Base, rear arm, forearm and scanner head, each in its own joint frame."""
     l1, l2 = robot.macro.l1_m, robot.macro.l2_m
@@ -100,8 +113,13 @@ class SceneView:
         self.client = client
         self.scene = client.scene
         self.robot = robot
-        # software WebGL (and slow GPUs) pay for every shadow pass: the designer needs none
+        # software WebGL (and slow GPUs) pay for every shadow pass: the designer needs none.
+        # viser's default image-based lighting (an HDRI environment map sampled per pixel) made
+        # each frame cost 160 ms in headless Chromium's software WebGL against 20 ms without it;
+        # the default lights shade the (non-metallic, :func:`add_solid`) arm well for a diagram
         self.scene.configure_default_lights(True, cast_shadow=False)
+        self.scene.configure_environment_map(None)
+        self.scene.add_light_ambient("/ambient", intensity=1.2)  # the faces the lights miss
         self._build_arm(robot)
         self._pm: Any = None
         self._corners: list[Any] = []
@@ -139,13 +157,12 @@ class SceneView:
             position=(0.0, 0.0, -0.001),
         )
         m = arm_meshes(robot)
-        flat: dict[str, Any] = {"cast_shadow": False, "receive_shadow": False}
-        self.arm_meshes = [sc.add_mesh_trimesh("/arm/base", m["base"], **flat)]
+        self.arm_meshes = [add_solid(sc, "/arm/base", m["base"])]
         self.j1 = sc.add_frame("/arm/j1", show_axes=False)
-        self.arm_meshes.append(sc.add_mesh_trimesh("/arm/j1/rear", m["rear"], **flat))
+        self.arm_meshes.append(add_solid(sc, "/arm/j1/rear", m["rear"]))
         self.j2 = sc.add_frame("/arm/j1/j2", position=(robot.macro.l1_m, 0.0, 0.0), show_axes=False)
-        self.arm_meshes.append(sc.add_mesh_trimesh("/arm/j1/j2/fore", m["fore"], **flat))
-        self.arm_meshes.append(sc.add_mesh_trimesh("/arm/j1/j2/head", m["head"], **flat))
+        self.arm_meshes.append(add_solid(sc, "/arm/j1/j2/fore", m["fore"]))
+        self.arm_meshes.append(add_solid(sc, "/arm/j1/j2/head", m["head"]))
         fx, fy = robot.micro.field_half_m
         l2 = robot.macro.l2_m
         sq = np.array([[fx, fy], [-fx, fy], [-fx, -fy], [fx, -fy], [fx, fy]]) + np.array([l2, 0.0])

@@ -43,13 +43,31 @@ KNOT_POSITION_HINT = (
 )
 
 
+PARKED = (0.0, 0.0, -1000.0)  # where unused knot gizmos and dots wait, far below the floor
+GIZMO_STEPS_PER_OCTAVE = 4  # the gizmos' sizes: 2^(k/4) m, each step 19 % from the next
+
+
+def gizmo_level(size_m: float) -> float:
+    """The largest size 2^(k/4) m not above ``size_m``: a gizmo's scale (a dot's radius) changes
+    only when its ideal size crosses a step (a new scale recompiles the gizmo's shaders in the
+    browser, some 10 ms a gizmo in software WebGL; adding or removing one knot moves the ideal
+    size by a few %)."""
+    k = math.floor(math.log2(size_m) * GIZMO_STEPS_PER_OCTAVE + 1e-9)
+    return float(2.0 ** (k / GIZMO_STEPS_PER_OCTAVE))
+
+
 class KnotsPanel(Panel):
     """The "Knots" folder and the knot gizmos."""
 
     def __init__(self, tab: Tab) -> None:
         super().__init__(tab)
-        self.knot_handles: list[Any] = []
-        self.knot_dots: list[Any] = []
+        self.knot_handles: list[Any] = []  # the gizmos of the knots in force (interior ones)
+        self.knot_dots: list[Any] = []  # their dots, one a knot
+        self._gizmo_pool: dict[int, Any] = {}  # every gizmo made, by knot index (some hidden)
+        self._sized_for: Any = None  # the contour the gizmo and dot sizes were chosen for
+        self._shown_sizes = (0.0, 0.0)  # and those sizes (m)
+        self._dot_pool: dict[tuple[str, int], Any] = {}  # every dot made, ("end", 0|1) or
+        # ("in", knot index); those not in use hidden
         self.knots_cloud: Any = None  # the result's read-only dots (optimized / lowpass)
         self.result_knots: Any = None  # knots placed by the optimized / lowpass split
         self._drag_last = 0.0
@@ -227,50 +245,94 @@ class KnotsPanel(Panel):
         return False
 
     def rebuild(self, select: int | None = None) -> None:
-        """Recreate the knot gizmos (knot count changed) and the knot dropdown."""
+        """Show a gizmo and a dot at each knot (knot count changed) and refill the dropdown.
+
+        The scene nodes are kept and reused, the surplus parked: a removed node's material takes
+        its compiled shader program with it in the browser, and recompiling the gizmos' programs
+        cost about 0.55 s of every knot added or removed in software WebGL (measured: 927 →
+        358 ms from the click to the charts on screen with the gizmos hidden)."""
         tab = self.tab
-        sc = tab.client.scene
-        for h in (*self.knot_handles, *self.knot_dots):
-            h.remove()
-        self.knot_handles = []
-        self.knot_dots = []
-        if not self._show_mode():
-            return
-        ks = self.knots()
-        if ks is None:
-            return
-        with tab.sync():
-            self.knot_sel.options = [str(k + 1) for k in range(len(ks))]
-            sel = 1 if select is None and len(ks) > 2 else (select or 0)
-            self.knot_sel.value = str(min(sel, len(ks) - 1) + 1)
-        self.sync_input()
-        pts = tab.state.contour.at(np.asarray(ks))
-        gizmo, dot_r = handle_sizes(tab.state.contour.points, np.asarray(ks))
+        ks = self.knots() if self._show_mode() else None
+        n = 0 if ks is None else len(ks)
+        if ks is not None:
+            with tab.sync():
+                self.knot_sel.options = [str(k + 1) for k in range(n)]
+                sel = 1 if select is None and n > 2 else (select or 0)
+                self.knot_sel.value = str(min(sel, n - 1) + 1)
+            self.sync_input()
+        pts: list[tuple[float, float, float]] = []
+        gizmo = dot_r = 0.0
+        if ks is not None:
+            xy = tab.state.contour.at(np.asarray(ks))
+            pts = [(float(x), float(y), 0.0) for x, y in xy]
+            gizmo, dot_r = handle_sizes(tab.state.contour.points, np.asarray(ks))
+            gizmo, dot_r = self._sizes(gizmo_level(gizmo), gizmo_level(dot_r))
         with tab.client.atomic():
-            for i, (x, y) in enumerate(pts):
-                interior = 0 < i < len(ks) - 1
-                dot = sc.add_icosphere(
-                    f"/knots/dot{i}",
-                    radius=dot_r if interior else 1.3 * dot_r,
-                    color=(20, 160, 60) if interior else (120, 120, 120),
-                    position=(float(x), float(y), 0.0),
-                    **SPHERE,
-                )
-                self.knot_dots.append(dot)
-                if not interior:
+            self.knot_dots = [self._dot(i, n, pts[i], dot_r) for i in range(n)]
+            self.knot_handles = [self._gizmo(i, pts[i], gizmo) for i in range(1, n - 1)]
+            used = {id(h) for h in (*self.knot_dots, *self.knot_handles)}
+            for h in (*self._dot_pool.values(), *self._gizmo_pool.values()):
+                if id(h) in used:
                     continue
-                h = sc.add_transform_controls(
-                    f"/knots/k{i}",
-                    scale=gizmo,
-                    visible=bool(self.show_handles.value),
-                    active_axes=(True, True, False),
-                    disable_rotations=True,
-                    disable_sliders=False,
-                    depth_test=False,
-                    position=(float(x), float(y), 0.0),
-                )
-                h.on_update(self.make_drag_cb(i))
-                self.knot_handles.append(h)
+                if ks is None:
+                    h.visible = False
+                else:  # parked out of sight, not hidden: viser's page unmounts a hidden node,
+                    h.position = PARKED  # and showing it again compiles its shaders again
+
+    def _sizes(self, gizmo: float, dot_r: float) -> tuple[float, float]:
+        """The sizes to show: the ideal ones for a new contour, then never larger than those
+        shown while it stays (a knot added or removed moves the median gap between knots, and
+        with it the ideal size, by up to 1.7× here; growing and shrinking the gizmos with each
+        would recompile their shaders every time). Smaller is always safe: no overlap."""
+        c = self.tab.state.contour
+        if self._sized_for is not c:
+            self._sized_for, self._shown_sizes = c, (gizmo, dot_r)
+        else:
+            g0, d0 = self._shown_sizes
+            self._shown_sizes = (min(g0, gizmo), min(d0, dot_r))
+        return self._shown_sizes
+
+    def _dot(self, i: int, n: int, pos: tuple[float, float, float], r: float) -> Any:
+        """Knot i's dot (of n): green inside, a larger grey one at each end. Each is made once
+        and reused (the ends apart from the inside ones, so no dot ever changes its colour: a
+        new colour is a new material, compiled again in the browser)."""
+        end = i == 0 or i == n - 1
+        key = ("end", int(i > 0)) if end else ("in", i)
+        look: dict[str, Any] = {"radius": 1.3 * r if end else r,
+                                "color": (120, 120, 120) if end else (20, 160, 60)}  # fmt: skip
+        h = self._dot_pool.get(key)
+        if h is None:
+            name = f"/knots/end{key[1]}" if end else f"/knots/dot{i}"
+            h = self.tab.client.scene.add_icosphere(name, position=pos, **look, **SPHERE)
+            self._dot_pool[key] = h
+        else:
+            if h.radius != look["radius"]:
+                h.radius = look["radius"]
+            h.position, h.visible = pos, True
+        return h
+
+    def _gizmo(self, i: int, pos: tuple[float, float, float], gizmo: float) -> Any:
+        """Interior knot i's gizmo, made once (with its drag callback for knot i) and reused."""
+        on = bool(self.show_handles.value)
+        h = self._gizmo_pool.get(i)
+        if h is not None:
+            if h.scale != gizmo:
+                h.scale = gizmo
+            h.position, h.visible = pos, on
+            return h
+        h = self.tab.client.scene.add_transform_controls(
+            f"/knots/k{i}",
+            scale=gizmo,
+            visible=on,
+            active_axes=(True, True, False),
+            disable_rotations=True,
+            disable_sliders=False,
+            depth_test=False,
+            position=pos,
+        )
+        h.on_update(self.make_drag_cb(i))
+        self._gizmo_pool[i] = h
+        return h
 
     def place(self, rebuild: bool = False) -> None:
         """Move the gizmos and dots to the knots in force (rebuilt when their count changed)."""

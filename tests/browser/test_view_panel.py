@@ -8,7 +8,7 @@ import os
 
 import numpy as np
 import pytest
-from mmdesigner.panels.knots import handle_sizes
+from mmdesigner.panels.knots import gizmo_level, handle_sizes
 
 from .harness import MAKES_A_PICTURE, idle, only_tab, wait_until
 
@@ -33,8 +33,11 @@ def test_handles_arm_field_top_view_and_legend(server, page):
     small = kp.knot_handles[0].scale
     diag = float(np.hypot(0.045, 0.030))
     gizmo, dot = handle_sizes(tab.state.contour.points, np.asarray(tab.state.knots_s))
-    assert small == pytest.approx(gizmo) and gizmo < big and gizmo <= 0.25 * diag  # to the part
-    assert kp.knot_dots[1].radius == pytest.approx(dot) and dot <= 0.02 * diag
+    assert gizmo < big and gizmo <= 0.25 * diag  # to the part
+    # the sizes shown are a step of 2^(1/4) at or below the ideal ones (a new size recompiles)
+    assert small == pytest.approx(gizmo_level(gizmo)) and 0.84 * gizmo < small <= gizmo
+    r = kp.knot_dots[1].radius
+    assert r == pytest.approx(gizmo_level(dot)) and 0.84 * dot < r <= dot <= 0.02 * diag
     gaps = np.diff(tab.state.knots_s)
     assert gizmo <= 0.8 * np.median(gaps) + 1e-12  # and to its knots: neighbours do not overlap
     # the upload is seen from above and the arm is out of the way
