@@ -5,6 +5,7 @@ are the result's own, shown read-only as grey dots."""
 from __future__ import annotations
 
 import math
+import threading
 import time
 from typing import Any
 
@@ -63,11 +64,14 @@ class KnotsPanel(Panel):
         super().__init__(tab)
         self.knot_handles: list[Any] = []  # the gizmos of the knots in force (interior ones)
         self.knot_dots: list[Any] = []  # their dots, one a knot
-        self._gizmo_pool: dict[int, Any] = {}  # every gizmo made, by knot index (some hidden)
         self._sized_for: Any = None  # the contour the gizmo and dot sizes were chosen for
         self._shown_sizes = (0.0, 0.0)  # and those sizes (m)
-        self._dot_pool: dict[tuple[str, int], Any] = {}  # every dot made, ("end", 0|1) or
-        # ("in", knot index); those not in use hidden
+        self._ends: dict[int, Any] = {}  # the first and the last knot's dots
+        self._by_s: dict[float, tuple[Any, Any]] = {}  # an inside knot's (dot, gizmo), by its s
+        self._spare: list[tuple[Any, Any]] = []  # parked pairs, for the next knots
+        self._knot_of: dict[int, int] = {}  # a gizmo's knot index now (by the handle's id)
+        self._made = 0  # pairs made so far (their node names)
+        self._nodes_lock = threading.RLock()
         self.knots_cloud: Any = None  # the result's read-only dots (optimized / lowpass)
         self.result_knots: Any = None  # knots placed by the optimized / lowpass split
         self._drag_last = 0.0
@@ -170,7 +174,7 @@ class KnotsPanel(Panel):
                 "each"
             )
         self.tab.set_state(self.tab.state.replace(knots_s=mk.insert_knot(ks, 0.5 * (a + b))))
-        self.rebuild(select=i + 1)
+        self._rebuild_later(select=i + 1)
 
     def _on_remove(self, _e: Any) -> None:
         ks = self.knots()
@@ -186,7 +190,7 @@ class KnotsPanel(Panel):
             )
         new = mk.remove_knot(ks, i)
         self.tab.set_state(self.tab.state.replace(knots_s=new))
-        self.rebuild(select=min(i, len(new) - 2))
+        self._rebuild_later(select=min(i, len(new) - 2))
 
     def _on_auto(self, _e: Any) -> None:
         self.tab.set_state(self.tab.state.replace(knots_s=None))
@@ -247,37 +251,135 @@ class KnotsPanel(Panel):
     def rebuild(self, select: int | None = None) -> None:
         """Show a gizmo and a dot at each knot (knot count changed) and refill the dropdown.
 
-        The scene nodes are kept and reused, the surplus parked: a removed node's material takes
-        its compiled shader program with it in the browser, and recompiling the gizmos' programs
-        cost about 0.55 s of every knot added or removed in software WebGL (measured: 927 →
-        358 ms from the click to the charts on screen with the gizmos hidden)."""
+        Every scene node is made once and kept: a knot keeps its nodes while it stays (a knot
+        added or removed sends the nodes of that one knot, not of every knot after it), and
+        unused ones wait parked out of sight. In software WebGL a removed node's shaders had to
+        compile again for the next, a hidden node is unmounted by viser's page (showing it again
+        compiles again), and every node update is a React update of the page: together about
+        0.9 s of each knot added or removed."""
+        if self._rebuild_gui(select):
+            self._rebuild_nodes()
+
+    def _rebuild_later(self, select: int) -> None:
+        """After a knot is added or removed: the dropdown now, the 3D nodes through the pacer,
+        after the result's plots (a batch that touches the 3D scene waits in the browser for
+        the next animation frame, and so does every batch behind it: sent before the result, the
+        nodes held the plots and the status back by a frame; measured, the status line came
+        51–66 ms after the click instead of 168–222 ms)."""
+        if self._rebuild_gui(select):
+            self.tab.pacer.submit("knot_nodes", self._rebuild_nodes)
+
+    def _rebuild_gui(self, select: int | None = None) -> bool:
+        """The knot dropdown and the input of the selected knot; True when knots are shown."""
         tab = self.tab
         ks = self.knots() if self._show_mode() else None
-        n = 0 if ks is None else len(ks)
-        if ks is not None:
-            with tab.sync():
-                self.knot_sel.options = [str(k + 1) for k in range(n)]
-                sel = 1 if select is None and n > 2 else (select or 0)
-                self.knot_sel.value = str(min(sel, n - 1) + 1)
-            self.sync_input()
-        pts: list[tuple[float, float, float]] = []
-        gizmo = dot_r = 0.0
-        if ks is not None:
-            xy = tab.state.contour.at(np.asarray(ks))
-            pts = [(float(x), float(y), 0.0) for x, y in xy]
-            gizmo, dot_r = handle_sizes(tab.state.contour.points, np.asarray(ks))
-            gizmo, dot_r = self._sizes(gizmo_level(gizmo), gizmo_level(dot_r))
+        if ks is None:
+            with self._nodes_lock, tab.client.atomic():
+                for h in self._all_nodes():
+                    self._put(h, visible=False)
+                self.knot_dots, self.knot_handles, self._knot_of = [], [], {}
+            return False
+        n = len(ks)
+        with tab.sync():
+            self.knot_sel.options = [str(k + 1) for k in range(n)]
+            sel = 1 if select is None and n > 2 else (select or 0)
+            self.knot_sel.value = str(min(sel, n - 1) + 1)
+        self.sync_input()
+        return True
+
+    def _rebuild_nodes(self) -> None:
+        """The dots and gizmos at the knots in force (see :meth:`rebuild`)."""
+        with self._nodes_lock:  # the GUI's threads and the pacer's both place them
+            self._place_nodes()
+
+    def _place_nodes(self) -> None:
+        tab = self.tab
+        ks = self.knots() if tab.state.params.uses_knots else None
+        if ks is None:
+            return
+        xy = tab.state.contour.at(np.asarray(ks))
+        pts = [(float(x), float(y), 0.0) for x, y in xy]
+        gizmo, dot_r = handle_sizes(tab.state.contour.points, np.asarray(ks))
+        gizmo, dot_r = self._sizes(gizmo_level(gizmo), gizmo_level(dot_r))
+        on = bool(self.show_handles.value)
         with tab.client.atomic():
-            self.knot_dots = [self._dot(i, n, pts[i], dot_r) for i in range(n)]
-            self.knot_handles = [self._gizmo(i, pts[i], gizmo) for i in range(1, n - 1)]
-            used = {id(h) for h in (*self.knot_dots, *self.knot_handles)}
-            for h in (*self._dot_pool.values(), *self._gizmo_pool.values()):
-                if id(h) in used:
-                    continue
-                if ks is None:
-                    h.visible = False
-                else:  # parked out of sight, not hidden: viser's page unmounts a hidden node,
-                    h.position = PARKED  # and showing it again compiles its shaders again
+            ends = [self._end_dot(k, pts[0 if k == 0 else -1], 1.3 * dot_r) for k in (0, 1)]
+            old, self._by_s = self._by_s, {}
+            inner = [float(v) for v in ks[1:-1]]
+            for v in inner:  # a knot that stays keeps its nodes
+                if v in old:
+                    self._by_s[v] = old.pop(v)
+            left = list(old.values())  # a moved knot takes its own nodes (a drag goes on)
+            for v in inner:
+                if v not in self._by_s:
+                    self._by_s[v] = (
+                        left.pop(0) if left
+                        else self._spare.pop() if self._spare
+                        else self._new_pair(dot_r, gizmo)
+                    )  # fmt: skip
+            for dot, giz in left:  # parked out of sight, not hidden (see above)
+                self._put(dot, position=PARKED)
+                self._put(giz, position=PARKED)
+            self._spare += left
+            pairs = [self._by_s[v] for v in inner]
+            for (dot, giz), pos in zip(pairs, pts[1:-1], strict=True):
+                self._put(dot, position=pos, visible=True, radius=dot_r)
+                self._put(giz, position=pos, visible=on, scale=gizmo)
+        self.knot_dots = [ends[0], *(d for d, _ in pairs), ends[1]]
+        self.knot_handles = [g for _, g in pairs]
+        self._knot_of = {id(g): i + 1 for i, g in enumerate(self.knot_handles)}
+
+    def _all_nodes(self) -> list[Any]:
+        pairs = [*self._by_s.values(), *self._spare]
+        return [*self._ends.values(), *(h for pair in pairs for h in pair)]
+
+    @staticmethod
+    def _put(h: Any, **props: Any) -> None:
+        """Set those of a node's props that differ from what it shows (each one sent is a
+        message and an update of the page; a gizmo's position also changes when it is dragged,
+        so the handle's own values are compared)."""
+        for k, v in props.items():
+            now = getattr(h, k)
+            same = np.array_equal(np.asarray(now), np.asarray(v)) if k == "position" else now == v
+            if not same:
+                setattr(h, k, v)
+
+    def _end_dot(self, k: int, pos: tuple[float, float, float], r: float) -> Any:
+        """The grey dot of the first (k = 0) or the last knot (k = 1), made once."""
+        h = self._ends.get(k)
+        if h is None:
+            h = self.tab.client.scene.add_icosphere(
+                f"/knots/end{k}", radius=r, color=(120, 120, 120), position=pos, **SPHERE
+            )
+            self._ends[k] = h
+        self._put(h, position=pos, visible=True, radius=r)
+        return h
+
+    def _new_pair(self, dot_r: float, gizmo: float) -> tuple[Any, Any]:
+        """A green dot and a gizmo for an inside knot; the gizmo's drag moves whichever knot it
+        shows when it is dragged."""
+        sc, c = self.tab.client.scene, self._made
+        self._made += 1
+        dot = sc.add_icosphere(
+            f"/knots/dot{c}", radius=dot_r, color=(20, 160, 60), position=PARKED, **SPHERE
+        )
+        giz = sc.add_transform_controls(
+            f"/knots/k{c}",
+            scale=gizmo,
+            active_axes=(True, True, False),
+            disable_rotations=True,
+            disable_sliders=False,
+            depth_test=False,
+            position=PARKED,
+        )
+
+        def cb(event: Any, giz: Any = giz) -> None:
+            i = self._knot_of.get(id(giz))
+            if i is not None:
+                self.make_drag_cb(i)(event)
+
+        giz.on_update(cb)
+        return dot, giz
 
     def _sizes(self, gizmo: float, dot_r: float) -> tuple[float, float]:
         """The sizes to show: the ideal ones for a new contour, then never larger than those
@@ -292,62 +394,28 @@ class KnotsPanel(Panel):
             self._shown_sizes = (min(g0, gizmo), min(d0, dot_r))
         return self._shown_sizes
 
-    def _dot(self, i: int, n: int, pos: tuple[float, float, float], r: float) -> Any:
-        """Knot i's dot (of n): green inside, a larger grey one at each end. Each is made once
-        and reused (the ends apart from the inside ones, so no dot ever changes its colour: a
-        new colour is a new material, compiled again in the browser)."""
-        end = i == 0 or i == n - 1
-        key = ("end", int(i > 0)) if end else ("in", i)
-        look: dict[str, Any] = {"radius": 1.3 * r if end else r,
-                                "color": (120, 120, 120) if end else (20, 160, 60)}  # fmt: skip
-        h = self._dot_pool.get(key)
-        if h is None:
-            name = f"/knots/end{key[1]}" if end else f"/knots/dot{i}"
-            h = self.tab.client.scene.add_icosphere(name, position=pos, **look, **SPHERE)
-            self._dot_pool[key] = h
-        else:
-            if h.radius != look["radius"]:
-                h.radius = look["radius"]
-            h.position, h.visible = pos, True
-        return h
-
-    def _gizmo(self, i: int, pos: tuple[float, float, float], gizmo: float) -> Any:
-        """Interior knot i's gizmo, made once (with its drag callback for knot i) and reused."""
-        on = bool(self.show_handles.value)
-        h = self._gizmo_pool.get(i)
-        if h is not None:
-            if h.scale != gizmo:
-                h.scale = gizmo
-            h.position, h.visible = pos, on
-            return h
-        h = self.tab.client.scene.add_transform_controls(
-            f"/knots/k{i}",
-            scale=gizmo,
-            visible=on,
-            active_axes=(True, True, False),
-            disable_rotations=True,
-            disable_sliders=False,
-            depth_test=False,
-            position=pos,
-        )
-        h.on_update(self.make_drag_cb(i))
-        self._gizmo_pool[i] = h
-        return h
-
     def place(self, rebuild: bool = False) -> None:
-        """Move the gizmos and dots to the knots in force (rebuilt when their count changed)."""
+        """Move the gizmos and dots to the knots in force (rebuilt when their count changed):
+        each knot keeps its nodes, now under its new arc length."""
         ks = self.knots()
-        if ks is None or rebuild or len(self.knot_handles) != max(len(ks) - 2, 0):
+        stale = not self.knot_dots or len(self.knot_handles) != max(len(ks or []) - 2, 0)
+        if ks is None or rebuild or stale:
             self.rebuild(select=self.selected())
             return
-        pts = self.tab.state.contour.at(np.asarray(ks))
+        with self._nodes_lock:
+            self._move_nodes(ks)
+
+    def _move_nodes(self, ks: list[float]) -> None:
+        xy = self.tab.state.contour.at(np.asarray(ks))
+        pts = [(float(x), float(y), 0.0) for x, y in xy]
+        pairs = list(zip(self.knot_dots[1:-1], self.knot_handles, strict=True))
+        self._by_s = {float(v): pair for v, pair in zip(ks[1:-1], pairs, strict=True)}
         with self.tab.client.atomic():
-            for i, (x, y) in enumerate(pts):
-                p = (float(x), float(y), 0.0)
-                if i < len(self.knot_dots):
-                    self.knot_dots[i].position = p
-                if 0 < i < len(ks) - 1:
-                    self.knot_handles[i - 1].position = p
+            for h, pos in ((self.knot_dots[0], pts[0]), (self.knot_dots[-1], pts[-1])):
+                self._put(h, position=pos)
+            for (dot, giz), pos in zip(pairs, pts[1:-1], strict=True):
+                self._put(dot, position=pos)
+                self._put(giz, position=pos)
 
     def make_drag_cb(self, i: int):
         tab = self.tab

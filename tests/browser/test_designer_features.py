@@ -45,7 +45,8 @@ def test_add_remove_and_auto_knots(server, page):
     n0 = int(start["nKnots"])
     added = click_button(page, "Add knot")
     assert int(added["nKnots"]) == n0 + 1
-    assert len(tab.knots_panel.knot_handles) == n0 + 1 - 2  # one gizmo per interior knot
+    # one gizmo per interior knot (the 3D nodes follow the result's plots, through the pacer)
+    wait_until(lambda: len(tab.knots_panel.knot_handles) == n0 + 1 - 2, 10, "the new gizmo")
     removed = click_button(page, "Remove knot")
     assert int(removed["nKnots"]) == n0
     # removing an end knot is refused with a notification; nothing changes
