@@ -13,11 +13,10 @@ from functools import cached_property
 
 import numpy as np
 
-from mmlib.stages.kernels import compiled, polyline_at
+from mmlib.stages.kernels import KERNEL_MIN_POINTS, compiled, polyline_at
 
 DEFAULT_CORNER_DEG = 20.0
 SCALAR_SEGMENTS = 64  # a single point is projected in plain Python onto this many segments
-KERNEL_MIN_POINTS = 64  # fewer points: numpy's per-call cost is about the kernel's dispatch
 
 
 class ContourError(ValueError):

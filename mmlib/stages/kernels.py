@@ -28,6 +28,7 @@ import math
 import os
 import sys
 import threading
+import types
 import warnings
 from collections.abc import Callable, Iterator
 from contextvars import ContextVar
@@ -41,6 +42,8 @@ JIT_ENV = "MMLIB_JIT"  # "0": the kernels as plain Python (the reference path); 
 # the interpreted kernels take about 0.2 s per second of motion (the reference contour's 1.37 s:
 # 0.28-0.33 s). Below this much motion a one-shot command is faster interpreted.
 ONE_SHOT_MAX_MOTION_S = 3.0
+# fewer points than this: numpy's per-call cost is about a kernel's dispatch (Contour.at, sampling)
+KERNEL_MIN_POINTS = 64
 _INTERPRETED: ContextVar[bool] = ContextVar("mmlib_interpreted", default=False)
 
 
@@ -71,8 +74,9 @@ class Kernel:
                 # a process that runs a kernel pays it (loading a contour or the dual-arm code not)
                 import numba
 
+                fn = _with_compiled_helpers(self.py_func, numba)
                 try:
-                    self._compiled = numba.njit(cache=True)(self.py_func)
+                    self._compiled = numba.njit(cache=True)(fn)
                 except RuntimeError as e:  # numba found no writable cache folder
                     warnings.warn(
                         f"numba cannot cache {self.py_func.__name__} ({e}); compiling it in this "
@@ -80,8 +84,32 @@ class Kernel:
                         RuntimeWarning,
                         stacklevel=3,
                     )
-                    self._compiled = numba.njit(self.py_func)
+                    self._compiled = numba.njit(fn)
         return self._compiled
+
+
+_HELPERS: dict[str, Callable[..., Any]] = {}  # plain functions the kernels call, by name
+
+
+def helper(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """A function the kernels call: plain Python in the interpreted kernels, inlined into the
+    compiled ones (a compiled kernel can only call compiled code)."""
+    _HELPERS[fn.__name__] = fn
+    return fn
+
+
+def _with_compiled_helpers(fn: Callable[..., Any], numba: Any) -> Callable[..., Any]:
+    """``fn`` with the helpers it names compiled (inlined) in its globals; ``fn`` itself, its
+    ``py_func``, keeps the plain ones. Same code object, so numba's cache finds it."""
+    used = [name for name in fn.__code__.co_names if name in _HELPERS]
+    if not used:
+        return fn
+    env = dict(fn.__globals__)
+    for name in used:
+        env[name] = numba.njit(inline="always")(_HELPERS[name])
+    out = types.FunctionType(fn.__code__, env, fn.__name__, fn.__defaults__, fn.__closure__)
+    out.__qualname__, out.__module__, out.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
+    return out
 
 
 def kernel(fn: Callable[..., Any]) -> Kernel:
@@ -389,6 +417,16 @@ def plan_sample(t_in, pt, pS, sdot, sddot, duration):
 C2, C6, C12, C20, C30, C42, C56, C72, C90 = (1.0 / k for k in (2, 6, 12, 20, 30, 42, 56, 72, 90))
 
 
+@helper
+def turned(c, s, d):
+    """cos and sin of a + d from c = cos a, s = sin a and a small d (|d| < 0.05 rad): the angle
+    sum with d's Taylor series to d⁹ (truncation below 1e-19), within a few ulps of libm's."""
+    z = d * d
+    cd = 1.0 - z * C2 * (1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90))))
+    sd = d * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
+    return c * cd - s * sd, s * cd + c * sd
+
+
 @kernel
 def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, lengths, galvo):
     """:func:`estimated_offsets` with the targets on the contour itself: P(s) of the polyline
@@ -436,18 +474,8 @@ def polyline_offsets(theta, e_k, de_k, span, dt, os_, s_rows, vs, pp, closed, le
             t2 = theta[i, 1] * (1 - w) + theta[i + 1, 1] * w - (e_k[k, 1] + de_k[k, 1] * dt[j])
             d1, d2 = t1 - a1, t2 - a2
             if abs(d1) < 0.05 and abs(d2) < 0.05:
-                z = d1 * d1
-                cd = 1.0 - z * C2 * (
-                    1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90)))
-                )
-                sd = d1 * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
-                c1, s1 = ca1 * cd - sa1 * sd, sa1 * cd + ca1 * sd
-                z = d2 * d2
-                cd = 1.0 - z * C2 * (
-                    1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90)))
-                )
-                sd = d2 * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
-                c2, s2 = ca2 * cd - sa2 * sd, sa2 * cd + ca2 * sd
+                c1, s1 = turned(ca1, sa1, d1)
+                c2, s2 = turned(ca2, sa2, d2)
             else:
                 c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
             dx = tx - (l1 * c1 + l2 * c2)
@@ -481,18 +509,8 @@ def spot_error(theta, theta_m, target, lengths, galvo, every):
             ca1, sa1, ca2, sa2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
             c1, s1, c2, s2 = ca1, sa1, ca2, sa2
         else:
-            z = e1 * e1
-            cd = 1.0 - z * C2 * (
-                1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90)))
-            )
-            sd = e1 * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
-            c1, s1 = ca1 * cd - sa1 * sd, sa1 * cd + ca1 * sd
-            z = e2 * e2
-            cd = 1.0 - z * C2 * (
-                1.0 - z * C12 * (1.0 - z * C30 * (1.0 - z * C56 * (1.0 - z * C90)))
-            )
-            sd = e2 * (1.0 - z * C6 * (1.0 - z * C20 * (1.0 - z * C42 * (1.0 - z * C72))))
-            c2, s2 = ca2 * cd - sa2 * sd, sa2 * cd + ca2 * sd
+            c1, s1 = turned(ca1, sa1, e1)
+            c2, s2 = turned(ca2, sa2, e2)
         ox = d1 * math.tan(2.0 * (theta_m[r, 0] * deg))
         oy = d2 * math.tan(2.0 * (theta_m[r, 1] * deg))
         x = (l1 * c1 + l2 * c2) + (c2 * ox - s2 * oy)
@@ -738,6 +756,7 @@ def greedy_forward(x0, alpha, beta, kh, kl):
 
 __all__ = [
     "JIT_ENV",
+    "KERNEL_MIN_POINTS",
     "Kernel",
     "arm_path",
     "compiled",

@@ -23,7 +23,7 @@ import numpy as np
 from mmlib.model.dynamics import inverse_dynamics
 from mmlib.model.kinematics import cos_sin, ik, manipulability, reach_violation
 from mmlib.model.params import MacroParams
-from mmlib.stages.kernels import compiled, extreme_pass, plan_sample
+from mmlib.stages.kernels import KERNEL_MIN_POINTS, compiled, extreme_pass, plan_sample
 
 Progress = Callable[[float], None] | None
 
@@ -115,7 +115,9 @@ class PlanResult:
         (S̈ = 0) after the end, where the samples fill the last macro period (holding the last
         interval's deceleration there would push the arm back through its own feedforward)."""
         t_in = np.asarray(t, dtype=float)
-        if t_in.ndim == 1 and len(t_in) >= 64 and compiled():  # one pass, no temporaries
+        if (
+            t_in.ndim == 1 and len(t_in) >= KERNEL_MIN_POINTS and compiled()
+        ):  # one pass, no temporaries
             out = plan_sample(t_in, self.t, self.S, self.sdot, self.sddot, self.duration)
             return out[0], out[1], out[2]
         t = np.clip(t_in, 0.0, self.duration)
