@@ -25,7 +25,7 @@ import viser.transforms as vtf
 
 from mmlib.dualarm.model import ARM_FILES, SENSE, ArmParams
 
-from .scene import add_solid
+from .scene import add_floor_grid, add_solid
 
 ORIGIN = (-1.1, 2.8, 0.9)  # world position of arm a's shoulder (beside the macro-micro grid)
 FLOOR_Z = -0.9  # floor height in the dual-arm frame (world z = 0)
@@ -86,14 +86,7 @@ class DualArmScene:
     def _build(self) -> None:
         sc = self.sc
         xm = 0.5 * (self.x["a"] + self.x["b"])
-        sc.add_grid(
-            "/dualarm/floor",
-            width=3.6,
-            height=2.0,
-            cell_size=0.1,
-            section_size=0.5,
-            position=(xm, 0.3, FLOOR_Z),
-        )
+        add_floor_grid(sc, "/dualarm/floor", 3.6, 2.0, 0.1, 0.5, (xm, 0.3, FLOOR_Z))
         self.joints: dict[str, tuple[Any, Any]] = {}
         for key, p in self.arms.items():
             x, c = self.x[key], ARM_COLORS[key]

@@ -23,10 +23,13 @@ ARM_Z = 0.06  # the arm is drawn above the work plane (m)
 CORNER_LABELS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 # small markers: few triangles and no shadow passes (every frame is drawn by software WebGL in CI)
 SPHERE: dict[str, Any] = {"subdivisions": 1, "cast_shadow": False, "receive_shadow": False}
-PM_SAMPLES = 600  # points along P_M
+PM_SAMPLES = 600  # at most this many points along P_M
+PM_PER_INTERVAL = 16  # points per knot interval (a cubic there: 16 chords draw it smooth)
 PM_JOB_STRIDE = 20  # a job's P_M drawn from every 20th micro period of the arm's tip
 PM_COLOR = (30, 110, 230)
-SPOT_SEGMENTS = 1000  # segments of the error-coloured spot path
+SPOT_FINE = 4000  # the spot path is sampled this finely in time, then its straight runs merged:
+SPOT_TOL_M = 2e-5  # a merged segment within 0.02 mm of every sample it replaces,
+SPOT_SPANS = 400  # no longer than 1/400 of the path (its colour: the worst error along it)
 FIELD_MARK_STEP_M = 5e-4  # sampling of the red "field exceeded" marks along the contour
 FIELD_MARK_COLOR = (230, 20, 20)
 TOL_MARK_COLOR = (150, 0, 200)  # violet: where the spot error is over the tolerance
@@ -55,6 +58,96 @@ def add_solid(scene: Any, name: str, mesh: trimesh.Trimesh, **kw: Any) -> Any:
         name, np.asarray(mesh.vertices, dtype=np.float32), np.asarray(mesh.faces, dtype=np.uint32),
         color=rgb, flat_shading=True, cast_shadow=False, receive_shadow=False, **kw,
     )  # fmt: skip
+
+
+GRID_CELL_COLOR = (205, 205, 205)
+GRID_SECTION_COLOR = (150, 150, 150)
+
+
+def add_floor_grid(
+    scene: Any,
+    name: str,
+    width: float,
+    height: float,
+    cell: float,
+    section: float,
+    position: tuple[float, float, float],
+) -> list[Any]:
+    """A floor grid drawn as two sets of 1 px lines (cells, and every ``section`` darker).
+    viser's own grid is a shader over the whole plane: every pixel it covers is shaded in every
+    frame, a quarter of a software-WebGL frame here (25 of 80 ms at 976 × 800); thin lines
+    cover a few per cent of the pixels."""
+    x0, y0, z = position
+    out = []
+    for kind, step, color in (
+        ("cells", cell, GRID_CELL_COLOR),
+        ("sections", section, GRID_SECTION_COLOR),
+    ):
+        nx, ny = round(width / step), round(height / step)
+        xs = x0 - width / 2 + step * np.arange(nx + 1)
+        ys = y0 - height / 2 + step * np.arange(ny + 1)
+        if kind == "cells":  # the section lines are drawn over these: not twice
+            k = round(section / cell)
+            xs = xs[np.arange(nx + 1) % k != 0] if k > 1 else xs[:0]
+            ys = ys[np.arange(ny + 1) % k != 0] if k > 1 else ys[:0]
+        a = np.column_stack([xs, np.full_like(xs, y0 - height / 2), np.full_like(xs, z)])
+        b = np.column_stack([xs, np.full_like(xs, y0 + height / 2), np.full_like(xs, z)])
+        c = np.column_stack([np.full_like(ys, x0 - width / 2), ys, np.full_like(ys, z)])
+        d = np.column_stack([np.full_like(ys, x0 + width / 2), ys, np.full_like(ys, z)])
+        seg = np.concatenate([np.stack([a, b], axis=1), np.stack([c, d], axis=1)])
+        if len(seg):
+            out.append(scene.add_line_segments(
+                f"{name}/{kind}", seg.astype(np.float32), colors=color,
+                thickness_units="screen", thickness=1.0,
+            ))  # fmt: skip
+    return out
+
+
+def simplify_polyline(
+    p: np.ndarray, tol: float, max_len: float, fixed: np.ndarray | None = None
+) -> np.ndarray:
+    """Indices of the points of polyline ``p`` kept when its straight runs are merged: every
+    dropped point lies within ``tol`` of the chord that replaces it, no chord spans more than
+    ``max_len`` of the path, and ``fixed`` points stay. Each pass tries every other kept point
+    at once (numpy), odd and even in turn, until neither drops one. Software WebGL pays per
+    segment drawn: the spot path's 1000 even segments cost 14 ms of every frame."""
+    n = len(p)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    keep = np.arange(n)
+    idle = 0  # passes in a row that dropped nothing (odd and even positions take turns)
+    for r in range(4 * int(np.log2(max(n, 2))) + 4):
+        if len(keep) < 3 or idle == 2:
+            break
+        cand = np.arange(1 + r % 2, len(keep) - 1, 2)
+        if len(cand) == 0:
+            idle += 1
+            continue
+        a, b = keep[cand - 1], keep[cand + 1]
+        inner = b - a - 1  # ≥ 1: the candidate itself and the points merged into it before
+        start = np.concatenate([[0], np.cumsum(inner)[:-1]])
+        span = np.repeat(np.arange(len(cand)), inner)
+        q = p[a[span] + 1 + np.arange(int(inner.sum())) - start[span]]
+        ab = p[b] - p[a]
+        L = np.maximum(np.hypot(ab[:, 0], ab[:, 1]), 1e-15)
+        rel = q - p[a][span]
+        d = np.abs(ab[span, 0] * rel[:, 1] - ab[span, 1] * rel[:, 0]) / L[span]
+        drop = (np.maximum.reduceat(d, start) <= tol) & (s[b] - s[a] <= max_len)
+        if fixed is not None:
+            drop &= ~fixed[keep[cand]]
+        idle = 0 if np.any(drop) else idle + 1
+        keep = np.delete(keep, cand[drop])
+    return keep
+
+
+def pm_samples(knots_S: np.ndarray, length: float) -> np.ndarray:
+    """Where P_M is drawn: ``PM_PER_INTERVAL`` points per knot interval (P_M is one cubic
+    there), at most ``PM_SAMPLES`` (then evenly). Software WebGL pays per line segment: 600
+    segments cost 10 ms of every frame, a 16-knot contour needs 240."""
+    k = np.asarray(knots_S, dtype=float)
+    if len(k) < 2 or (len(k) - 1) * PM_PER_INTERVAL > PM_SAMPLES:
+        return np.linspace(0.0, length, PM_SAMPLES)
+    u = np.arange(PM_PER_INTERVAL) / PM_PER_INTERVAL
+    return np.append((k[:-1, None] + np.diff(k)[:, None] * u).ravel(), k[-1])
 
 
 def arm_meshes(robot: RobotParams) -> dict[str, trimesh.Trimesh]:
@@ -148,14 +241,7 @@ class SceneView:
                 thickness_units="screen",
                 thickness=1.0,
             )
-        sc.add_grid(
-            "/grid",
-            width=4.0,
-            height=4.0,
-            cell_size=0.1,
-            section_size=0.5,
-            position=(0.0, 0.0, -0.001),
-        )
+        add_floor_grid(sc, "/grid", 4.0, 4.0, 0.1, 0.5, (0.0, 0.0, -0.001))
         m = arm_meshes(robot)
         self.arm_meshes = [add_solid(sc, "/arm/base", m["base"])]
         self.j1 = sc.add_frame("/arm/j1", show_axes=False)
@@ -231,8 +317,7 @@ class SceneView:
         The two lines are created once and then updated in place (points and colours only).
         """
         if res.spline is not None:
-            S = np.linspace(0.0, res.spline.length, PM_SAMPLES)
-            self._show_pm(res.spline.evaluate(S))
+            self._show_pm(res.spline.evaluate(pm_samples(res.spline.S, res.spline.length)))
         elif self._pm is not None:
             self._pm.visible = False
         self.show_field_violation(res.design.contour, res.field_check)
@@ -258,17 +343,25 @@ class SceneView:
         """The simulated spot path coloured by its error (``laser_on``: drawn only where it is
         on, the colour scale over those samples) and the arm's motion for playback."""
         n = len(sim.t)
-        step = max(1, -(-n // SPOT_SEGMENTS))
-        idx = np.unique(np.append(np.arange(0, n, step), n - 1))
-        err = sim.err[idx] * 1e3
-        seg = _polyline_segments(sim.spot[idx], z=0.001)
+        step = max(1, -(-n // SPOT_FINE))
+        fine = np.unique(np.append(np.arange(0, n, step), n - 1))
+        pts = sim.spot[fine]
+        on = None if laser_on is None else laser_on[fine] > 0
+        fixed = None
+        if on is not None:  # the points where the laser switches stay
+            fixed = np.zeros(len(fine), dtype=bool)
+            fixed[1:] |= on[1:] != on[:-1]
+            fixed[:-1] |= fixed[1:].copy()
+        length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+        k = simplify_polyline(pts, SPOT_TOL_M, max(length / SPOT_SPANS, 1e-9), fixed)
+        err = np.maximum.reduceat(sim.err[fine] * 1e3, k[:-1])  # the worst along each segment
+        seg = _polyline_segments(pts[k], z=0.001)
         marked = sim.err if laser_on is None else sim.err[laser_on > 0]
         self.error_scale_mm = error_scale_mm(marked if len(marked) else sim.err)
-        c = error_colors(0.5 * (err[:-1] + err[1:]), self.error_scale_mm)
+        c = error_colors(err, self.error_scale_mm)
         colors = np.stack([c, c], axis=1)
-        if laser_on is not None:  # a segment is drawn when the laser is on at both its ends
-            on = laser_on[idx] > 0
-            keep = on[:-1] & on[1:]
+        if on is not None:  # a segment is drawn when the laser is on at both its ends
+            keep = on[k][:-1] & on[k][1:]
             seg, colors = seg[keep], colors[keep]
         if len(seg) == 0:  # (a line needs a segment: one of zero length, at the start)
             p0 = np.array([[*sim.spot[0], 0.001]])

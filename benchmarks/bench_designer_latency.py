@@ -1,7 +1,10 @@
 """Latency of the designer as a person sees it: a click that changes the design → every chart
 repainted with the new data.
 
-Starts the designer in-process (port 0) and a headless Chromium (software WebGL), then alternates
+Starts the designer in-process (port 0) and a headless Chromium as it runs on a machine without a
+GPU (the page composited in software, WebGL drawn by SwiftShader: the browser tests' flags;
+``--angle-swiftshader`` forces ANGLE onto SwiftShader as the tests did until 2026-12-17, which
+composites every frame of the page through the software GPU), then alternates
 "Add knot" and "Remove knot" (each a new design: a recompute, new plots) and times, in the page,
 from the click event to the moment every uPlot chart has *drawn* new data and the browser has
 painted that frame: a ``draw`` hook on each chart (uPlot calls it after it repaints its canvas)
@@ -9,7 +12,8 @@ records when it drew which data array; the sample ends at the first animation fr
 last chart drew the new data (the frame that puts those canvases on the screen). The status line
 (new generation, not busy) is timed beside it. No canvas pixels are read (that would cost time
 itself). Prints each sample, the medians and the load average.
-Run: ``python benchmarks/bench_designer_latency.py [--n 10] [--viewport 1280x800]``.
+Run: ``python benchmarks/bench_designer_latency.py [--n 10] [--viewport 1280x800]
+[--angle-swiftshader]``.
 (Typed numbers apply once the field has been quiet for mmdesigner.settle.SETTLE_S = 0.8 s on
 purpose; a click applies at once, so it measures the pipeline and the display.)
 """
@@ -25,6 +29,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from tests.browser import harness
 from tests.browser.harness import chromium, designer, open_tab, status
 
 JS_MEASURE = """
@@ -76,7 +81,14 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=10)
     ap.add_argument("--viewport", default="1280x800")
+    ap.add_argument(
+        "--angle-swiftshader",
+        action="store_true",
+        help="force ANGLE onto SwiftShader (GPU compositing in software)",
+    )
     args = ap.parse_args()
+    if args.angle_swiftshader:
+        harness.CHROMIUM_ARGS.append("--use-angle=swiftshader")
     w, h = (int(v) for v in args.viewport.split("x"))
     with designer() as d, chromium() as b:
         page = open_tab(b, d.port, w, h)
@@ -101,7 +113,8 @@ def main() -> int:
             f"median {statistics.median(painted):.1f} ms to every chart repainted on screen "
             f"(status line {statistics.median(statuses):.1f} ms) over {len(painted)} knot "
             f"changes (compute of the last: {tab._shown.res.timings_ms['total']:.1f} ms); "
-            f"1-min load average {min(loads):.2f}–{max(loads):.2f} on {os.cpu_count()} CPUs"
+            f"1-min load average {min(loads):.2f}–{max(loads):.2f} on {os.cpu_count()} CPUs; "
+            f"Chromium {' '.join(harness.CHROMIUM_ARGS)}"
         )
     return 0
 

@@ -21,9 +21,12 @@ from viser.transforms import SO3
 
 from mmlib.io import design_file
 
+# Chromium as it runs on a machine without a GPU: the page composited in software, WebGL drawn by
+# SwiftShader (chrome://gpu: "Compositing: Software only", "WebGL: Software only"). Forcing ANGLE
+# onto SwiftShader (--use-angle=swiftshader) would composite every frame of the page through the
+# software GPU too: 100-120 ms a frame at 1280 x 800 here, a configuration no user has.
 CHROMIUM_ARGS = [
     "--no-sandbox",
-    "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
     "--disable-background-networking",
     "--disable-component-update",
@@ -62,7 +65,20 @@ def open_tab(browser: Browser, port: int, width: int = 1280, height: int = 800) 
     page = browser.new_page(viewport={"width": width, "height": height}, accept_downloads=True)
     page.goto(f"http://127.0.0.1:{port}/")
     wait_result(page, after_gen=0)
+    close_notice(page, SOFTWARE_WEBGL_NOTICE)
     return page
+
+
+SOFTWARE_WEBGL_NOTICE = "Software WebGL rendering detected"  # viser's, on a machine like this
+
+
+def close_notice(page: Page, title: str) -> None:
+    """Close the notification titled ``title`` as a person would (its × button), if shown: viser
+    warns of software WebGL over the 3D view's corner, where pictures and drags need to see."""
+    box = page.locator(".mantine-Notification-root", has_text=title)
+    if box.count():
+        box.first.locator("button").first.click()
+        box.first.wait_for(state="detached", timeout=5_000)
 
 
 def status(page: Page) -> dict[str, str]:
