@@ -56,7 +56,11 @@ def test_auto_order_is_shorter_than_drawn(jobs):
     assert sorted(a.summary["order"]) == list(range(len(cs)))
     assert d.summary["order"] == list(range(len(cs)))
     assert travel_length(cs, list(a.visits)) < 0.7 * travel_length(cs, list(d.visits))
-    assert a.summary["duration_s"] < 0.95 * d.summary["duration_s"]
+    # (0.953 since the transitions fly the least-effort path: the drawn order's long ones
+    # gained most, 4.618 → 4.406 s, the auto order 4.270 → 4.200 s)
+    assert a.summary["duration_s"] < 0.97 * d.summary["duration_s"]
+    for r in (a, d):  # either order beats marking its parts one by one from rest to rest
+        assert r.summary["duration_s"] < r.summary["part_by_part_duration_s"]
 
 
 def test_job_summary_accounts_for_the_time(jobs):

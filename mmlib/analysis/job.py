@@ -29,11 +29,12 @@ import numpy as np
 
 from mmlib.control import Cancel, Cancelled, Control, Progress
 from mmlib.design import Design, Params, Planner, Timing
+from mmlib.model.dynamics import tip_accel_limit
 from mmlib.model.params import RobotParams
 from mmlib.pipeline import make_split
 from mmlib.stages.contour import Contour
 from mmlib.stages.job_order import Order, Visit, order_job, travel_length
-from mmlib.stages.job_path import JobPath, build_job_path
+from mmlib.stages.job_path import DEFAULT_SPEED_M_S, JobPath, build_job_path
 from mmlib.stages.knots import MIN_GAP_M, auto_knots, merge_knots
 from mmlib.stages.micro import Trajectory, plan_trajectory, spot_trajectory
 from mmlib.stages.planner import PlanResult, path_dynamics
@@ -71,7 +72,8 @@ class JobResult:
     plan: PlanResult | None = field(default=None, compare=False)
     traj: Trajectory | None = field(default=None, compare=False)  # s: along the job's P
     sim: SimResult | None = field(default=None, compare=False)
-    v_const: float = 0.0
+    v_const: float = 0.0  # the job's marking level: the highest contour's (power_rel's 1)
+    levels: tuple[float, ...] = ()  # each marked contour's level, in marking order (m/s)
     n_knots: int = 0
     knots_s: np.ndarray | None = field(default=None, compare=False)  # along the job's P (m)
     part_by_part_s: float = math.nan
@@ -265,7 +267,9 @@ class _Job:
     def _run(self, tm: dict[str, float]) -> JobResult:
         p, robot = self.p, self.robot
         t1 = time.perf_counter()
-        jp = build_job_path(self.contours, self.visits)
+        speed = p.speed_cap_m_s if p.speed_cap_m_s is not None else DEFAULT_SPEED_M_S
+        jp = build_job_path(self.contours, self.visits, speed,
+                            lambda q, u: tip_accel_limit(q, u, robot.macro))  # fmt: skip
         far = _path_reach_problem(jp, robot)
         if far:
             return self.result("unreachable", far, path=jp)
@@ -304,15 +308,13 @@ class _Job:
         if pd is None:
             return self.result(st.value, msg, path=jp)
         s_grid = pd.S if path is not None else spline.S_to_s(pd.S)
-        marking = jp.laser(s_grid)
-        marking[1:] |= marking[:-1]  # the grid points either side of a laser switch hold it too
-        marking[:-1] |= marking[1:].copy()
-        x_lim = pd.limit_curve()
         cap2 = math.inf if p.speed_cap_m_s is None else p.speed_cap_m_s**2
-        level2 = min(cap2, float(np.min(x_lim[marking])))
-        if not math.isfinite(level2) or level2 <= 0:
-            return self.result("infeasible", "the torque limits allow no marking speed", path=jp)
-        top = np.where(marking, level2, np.nan)
+        top, levels2 = marking_levels(jp, s_grid, pd.limit_curve(), cap2)
+        level2 = float(np.max(levels2)) if len(levels2) else 0.0
+        if not np.all(np.isfinite(levels2) & (levels2 > 0)) or level2 <= 0:
+            k = int(np.argmin(np.where(np.isfinite(levels2), levels2, -1.0)))
+            return self.result("infeasible", "the torque limits allow no marking speed on "
+                               f"contour {int(jp.ids[jp.on][k])}", path=jp)  # fmt: skip
         plan = plan_optimal(pd, None, extra_limit=top)
         if not plan.ok:
             return self.result("infeasible", plan.message, path=jp, plan=plan)
@@ -354,9 +356,38 @@ class _Job:
                        f"over the tolerance of {p.error_tol_m * 1e3:g} mm: lower the speed or "
                        "add knots")  # fmt: skip
         return self.result(status, message, path=jp, plan=plan, traj=traj, sim=sim,
-                           v_const=v_level, n_knots=len(spline.S), knots_s=knots,
+                           v_const=v_level, levels=tuple(float(v) for v in np.sqrt(levels2)),
+                           n_knots=len(spline.S), knots_s=knots,
                            part_by_part_s=pbp,
                            slowdown=slow)  # fmt: skip
+
+
+def marking_levels(
+    jp: JobPath, s_grid: np.ndarray, x_lim: np.ndarray, cap2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The bound on ṡ² at every grid point while the laser is on (NaN: free) and each marked
+    contour's level² in marking order: the lower of the cap² and eq 17's bound over that
+    contour, as the contour alone would have it. A job-wide level (the lowest contour's) made
+    every contour as slow as the slowest: a drawing took longer as a job than part by part
+    (the examples by 0.6–1.5 %). The power follows the speed (power_rel), so the energy per
+    length is the same on every contour."""
+    pc = jp.piece(s_grid)
+    own = np.where(jp.on[pc], pc, -1)
+    # the grid points either side of a laser switch hold the contour's level too
+    before = np.concatenate([[-1], own[:-1]])
+    after = np.concatenate([own[1:], [-1]])
+    own = np.where(own >= 0, own, np.maximum(before, after))
+    ks = np.flatnonzero(jp.on)
+    levels2 = np.array([
+        min(cap2, float(np.min(x_lim[own == k]))) if np.any(own == k) else cap2 for k in ks
+    ])  # fmt: skip
+    bounded = levels2[np.isfinite(levels2)]
+    if len(bounded):  # a contour nothing bounds (no cap, a straight line) at the others' top
+        levels2 = np.where(np.isfinite(levels2), levels2, float(np.max(bounded)))
+    by_piece = np.full(len(jp.on), np.nan)
+    by_piece[ks] = levels2
+    top = np.where(own >= 0, by_piece[np.maximum(own, 0)], np.nan)
+    return top, levels2
 
 
 def _less(p: Params) -> str:
@@ -520,6 +551,7 @@ def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str,
         "path_length_m": _r(sum(res.contours[v.index].length for v in res.visits)),
         "speed_cap_m_s": params.speed_cap_m_s,
         "v_const_m_s": _r(res.v_const) if res.v_const else None,
+        "v_const_by_contour_m_s": [_r(v) for v in res.levels] if res.levels else None,
         "max_err_mm": _r(float(np.max(err_on)) * 1e3) if err_on is not None else None,
         "rms_err_mm": _r(float(np.sqrt(np.mean(err_on**2))) * 1e3) if err_on is not None else None,
         "max_err_travel_mm": _r(float(np.max(sim.err[~on])) * 1e3)

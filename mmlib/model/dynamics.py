@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mmlib.model.kinematics import cos_sin
+from mmlib.model.kinematics import cos_sin, ik, jacobian
 from mmlib.model.params import MacroParams
 
 
@@ -53,3 +53,18 @@ def forward_dynamics(
     M = mass_matrix(theta, mp)
     rhs = np.asarray(tau, dtype=float) - coriolis(theta, omega, mp)
     return np.linalg.solve(M, rhs[..., None])[..., 0]
+
+
+def tip_accel_limit(p: np.ndarray, u: np.ndarray, mp: MacroParams) -> float:
+    """The largest acceleration of the arm's tip at point p along the unit direction u that
+    the planning torques α·τM allow from rest (M θ̈ = τ with ẍ = J θ̈; the velocity terms are
+    left out): a first guess of how fast the arm can move there (m/s²); NaN out of reach."""
+    th = ik(np.asarray(p, dtype=float)[None, :], mp)[0]
+    if not np.all(np.isfinite(th)):
+        return float("nan")
+    J = jacobian(th[None, :], mp)[0]
+    if abs(float(np.linalg.det(J))) < 1e-9:
+        return float("nan")
+    tau_per_accel = mass_matrix(th, mp) @ np.linalg.solve(J, np.asarray(u, dtype=float))
+    need = float(np.max(np.abs(tau_per_accel) / (mp.alpha * mp.tau_limit)))
+    return 1.0 / need if need > 0 else float("inf")

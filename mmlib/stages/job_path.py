@@ -1,7 +1,8 @@
 """A job's path: every contour in its order, joined by laser-off transitions, as one path P.
 
-Each transition leaves a contour along its exit tangent (a straight lead-out), runs a cubic
-Hermite curve to the next contour's lead-in and enters it along its entry tangent, so P is C1
+Each transition leaves a contour along its exit tangent (a straight lead-out), runs the path of
+the least-effort move to the next contour's lead-in (a cubic Hermite curve, :func:`transition`)
+and enters it along its entry tangent, so P is C1
 across every laser switch (skywriting: the spot is on the contour, at speed, when the laser
 switches on, and still at it when it switches off). The pieces table says which arc-length span
 of P is which contour (laser on) or which transition (laser off).
@@ -9,6 +10,8 @@ of P is which contour (laser on) or which transition (laser off).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,6 +20,8 @@ from mmlib.stages.contour import Contour
 from mmlib.stages.job_order import Visit
 
 RUN_UP_M = 2e-3  # the straight lead-in / lead-out of a transition (the tangent kept across)
+DEFAULT_SPEED_M_S = 0.53  # the spot's speed at a laser switch, when the job does not say
+DEFAULT_ACCEL_M_S2 = 50.0  # the arm's acceleration, when the job does not say (m/s²)
 TRANSITION_STEP_M = 2e-3  # a transition's curve sampled at about this spacing (laser off)
 
 
@@ -57,58 +62,77 @@ def _entry_tangent(pts: np.ndarray) -> np.ndarray:
     return _unit(pts[1] - pts[0])
 
 
-def _hermite(p0: np.ndarray, t0: np.ndarray, p1: np.ndarray, t1: np.ndarray) -> np.ndarray:
-    """Cubic Hermite from p0 (unit tangent t0) to p1 (t1), tangents scaled by the chord."""
-    d = max(float(np.linalg.norm(p1 - p0)), RUN_UP_M)
-    n = max(8, int(np.ceil(1.5 * d / TRANSITION_STEP_M)))  # the curve is up to 1.5 × its chord
+def flight_time(
+    p0: np.ndarray, w0: np.ndarray, p1: np.ndarray, w1: np.ndarray, accel: float
+) -> float:
+    """The shortest time T in which the least-effort move from p0 at velocity w0 to p1 at w1
+    keeps its acceleration within ``accel`` (s). The least-effort move (the double integrator's
+    minimum of ∫|a|² dt) has an acceleration linear in t, so its peak is at an end:
+    a(0) = α, a(T) = α + βT, with β = (6(w1 − w0)T − 12(p1 − p0 − w0 T)) / T³ and
+    α = (w1 − w0)/T − βT/2. Bisection on T (the peak falls as T grows, up to the ends' speeds)."""
+    dx, dy = float(p1[0] - p0[0]), float(p1[1] - p0[1])
+    vx, vy = float(w1[0] - w0[0]), float(w1[1] - w0[1])
+    ux, uy = float(w0[0]), float(w0[1])
+    lo, hi = 1e-4, 10.0
+    for _ in range(40):
+        T = math.sqrt(lo * hi)
+        Dx, Dy = dx - ux * T, dy - uy * T
+        bx, by = (6 * vx * T - 12 * Dx) / T**3, (6 * vy * T - 12 * Dy) / T**3
+        ax, ay = vx / T - bx * T / 2, vy / T - by * T / 2
+        peak = max(math.hypot(ax, ay), math.hypot(ax + bx * T, ay + by * T))
+        lo, hi = (T, hi) if peak > accel else (lo, T)
+    return hi
+
+
+def transition(
+    a: np.ndarray, ta: np.ndarray, b: np.ndarray, tb: np.ndarray,
+    speed_m_s: float = DEFAULT_SPEED_M_S, accel_m_s2: float = DEFAULT_ACCEL_M_S2,
+) -> np.ndarray:  # fmt: skip
+    """Points after exit ``a`` (unit tangent ``ta``) up to entry ``b`` (``tb``): a straight
+    lead-out to p0, the least-effort move's path to p1 (see :func:`flight_time`), a straight
+    lead-in to b. That move is a cubic in time, so its path is the cubic Hermite curve with end
+    tangents speed·T·ta and speed·T·tb, T its shortest time at ``accel_m_s2``: the curve the arm
+    can fly fastest, not a detour. (The tangents used to be the chord's length, as if the move
+    took chord ÷ speed, and a turn back went round a wide loop: the bracket's drawn order flew
+    192 mm between points 74 mm apart, slower than stopping and starting again.) Where the
+    next entry lies behind the exit, the curve turns back tightly; the arm slows there as
+    its torques need."""
+    p0, p1 = a + RUN_UP_M * ta, b - RUN_UP_M * tb
+    T = flight_time(p0, speed_m_s * ta, p1, speed_m_s * tb, accel_m_s2)
+    m = speed_m_s * T
+    d = float(np.linalg.norm(p1 - p0))
+    n = max(8, int(np.ceil(3.0 * max(d, m) / TRANSITION_STEP_M)))  # the curve ≤ ~3 × that
     u = np.linspace(0.0, 1.0, n + 1)[:, None]
     h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
     h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
-    return h00 * p0 + h10 * d * t0 + h01 * p1 + h11 * d * t1
-
-
-def transition(a: np.ndarray, ta: np.ndarray, b: np.ndarray, tb: np.ndarray) -> np.ndarray:
-    """Points after exit ``a`` (tangent ``ta``) up to entry ``b`` (tangent ``tb``): the lead-out
-    ends at p0, a curve runs to p1, the lead-in to b. Where the curve would have to turn back
-    (the next entry behind the exit) it turns through a point off the line, so it loops instead
-    of reversing on itself (a cusp would stop the arm)."""
-    p0, p1 = a + RUN_UP_M * ta, b - RUN_UP_M * tb
-    chord = p1 - p0
-    d = float(np.linalg.norm(chord))
-    u = chord / d if d > 1e-9 else ta
-    parts = []
-    for t_from, t_to, first in ((ta, u, True), (u, tb, False)):
-        if float(np.dot(t_from, t_to)) < 0.3:  # a U-turn: go round a point beside the chord
-            side = float(t_from[0] * t_to[1] - t_from[1] * t_to[0]) or 1.0
-            w = max(2 * RUN_UP_M, 0.5 * d)
-            nrm = np.array([-t_from[1], t_from[0]]) * np.sign(side)
-            base = p0 if first else p1
-            via = base + nrm * w + (t_from if first else -t_to) * w
-            parts.append((via, 0.5 * (t_from + t_to) if np.linalg.norm(t_from + t_to) > 0.1
-                          else nrm, first))  # fmt: skip
-    if not parts:
-        curve = _hermite(p0, ta, p1, tb)
-    else:
-        pts, tans = [p0], [ta]
-        for via, tv, _ in parts:
-            pts.append(via)
-            tans.append(tv / np.linalg.norm(tv))
-        pts.append(p1)
-        tans.append(tb)
-        segs = [_hermite(pts[k], tans[k], pts[k + 1], tans[k + 1]) for k in range(len(pts) - 1)]
-        curve = np.vstack([segs[0], *[s[1:] for s in segs[1:]]])
+    curve = h00 * p0 + h10 * m * ta + h01 * p1 + h11 * m * tb
     return np.vstack([curve, b])  # with the previous exit a: a → p0 … p1 → b
 
 
-def build_job_path(contours: list[Contour], visits: list[Visit]) -> JobPath:
-    """P through the visits in order (see the module docstring)."""
+Accel = Callable[[np.ndarray, np.ndarray], float]  # the arm's acceleration at a point, along u
+
+
+def build_job_path(
+    contours: list[Contour],
+    visits: list[Visit],
+    speed_m_s: float = DEFAULT_SPEED_M_S,
+    accel: Accel | None = None,
+) -> JobPath:
+    """P through the visits in order (see the module docstring). ``speed_m_s``: the spot's speed
+    where it leaves and meets a contour; ``accel(p, u)``: the arm's acceleration at p along u
+    (m/s²; default a constant), which shapes each transition (:func:`transition`)."""
     pieces: list[tuple[np.ndarray, int, bool]] = []
     prev: np.ndarray | None = None
     for v in visits:
         pts = v.path(contours[v.index])
         if prev is not None:
-            pieces.append((transition(prev[-1], _exit_tangent(prev), pts[0], _entry_tangent(pts)),
-                           -1, False))  # fmt: skip
+            a, b = prev[-1], pts[0]
+            acc = DEFAULT_ACCEL_M_S2
+            if accel is not None and float(np.linalg.norm(b - a)) > 1e-9:
+                got = accel(0.5 * (a + b), _unit(b - a))
+                acc = got if math.isfinite(got) and got > 0 else acc
+            tr = transition(a, _exit_tangent(prev), b, _entry_tangent(pts), speed_m_s, acc)
+            pieces.append((tr, -1, False))
         pieces.append((pts, v.index, True))
         prev = pts
     chain = [pieces[0][0]]
@@ -131,4 +155,4 @@ def build_job_path(contours: list[Contour], visits: list[Visit]) -> JobPath:
     return JobPath(path, arr[0] * scale, arr[1] * scale, np.asarray(ids), np.asarray(on))
 
 
-__all__ = ["RUN_UP_M", "JobPath", "build_job_path", "transition"]
+__all__ = ["RUN_UP_M", "JobPath", "build_job_path", "flight_time", "transition"]
