@@ -51,6 +51,16 @@ def job_html(s: dict | None, n_contours: int = 0) -> str:
     )
 
 
+def _levels(s: dict) -> str | None:
+    """The marking speed, and the contours marked slower (their level, power scaled with it)."""
+    v, by = s.get("v_const_m_s"), s.get("v_const_by_contour_m_s") or []
+    if v is None:
+        return None
+    slower = [(c, x) for c, x in zip(s.get("order") or [], by, strict=False) if x < v - 5e-4]
+    more = "".join(f", contour {c}: {x:.3f}" for c, x in slower)
+    return f"{v:.3f}{more}"
+
+
 def job_markdown(s: dict) -> str:
     """The Summary folder's table for a job (the job summary of docs/interfaces.md)."""
 
@@ -77,7 +87,7 @@ def job_markdown(s: dict) -> str:
         ("rms error while marking (mm)", s.get("rms_err_mm")),
         ("max error in travel (mm)", s.get("max_err_travel_mm")),
         ("error tolerance (mm)", s.get("error_tol_mm")),
-        ("marking speed (m/s)", s.get("v_const_m_s")),
+        ("marking speed (m/s)", _levels(s)),
         ("max micro offset (mm)", s.get("max_micro_offset_mm")),
         ("max abs τ (N·m)", s.get("max_abs_tau_Nm")),
         ("knots", s.get("n_knots")),

@@ -99,9 +99,14 @@ def run_command(args: argparse.Namespace) -> int:
         notes = list(res.notes)
         if res.slowdown is not None and res.path is not None:
             notes += res.slowdown.notes(res.v_const, res.path.contour.at)
+        s = res.summary
+        v = s.get("v_const_m_s") or 0.0
+        for c, x in zip(s.get("order") or [], s.get("v_const_by_contour_m_s") or [], strict=False):
+            if x < v - 5e-4:  # the torques hold this contour below the job's marking speed
+                notes.append(f"contour {c} is marked at {x:.3f} m/s ({x / v * 100:.0f} % of "
+                             f"{v:.3f} m/s: eq 17 on its path), its power scaled with the speed")  # fmt: skip
         for note in notes:
             print(f"note: {note}")
-        s = res.summary
         print(
             f"job of {s['n_contours']} contours in {s['duration_s']:.3f} s (marking "
             f"{s['marking_s']:.3f} s, travel {s['travel_s']:.3f} s, laser on "
