@@ -169,7 +169,12 @@ def test_switching_the_order_changes_the_time(job_page, server, cli):
     _, want = cli("drawn")
     assert drawn["order"] == "drawn" and drawn["sequence"] == "0,1,2,3"
     assert float(drawn["durationS"]) == pytest.approx(want["duration_s"], abs=1e-9)
-    assert abs(float(drawn["durationS"]) - float(auto["durationS"])) > 1e-3
+    # the figures are the drawn order's, not the auto order's left in place (the two orders
+    # take about the same time on this drawing since the transitions fly least-effort paths:
+    # 0.8678 s auto, 0.8676 s drawn)
+    assert auto["sequence"] != drawn["sequence"]
+    _, want_auto = cli("auto")
+    assert float(auto["durationS"]) == pytest.approx(want_auto["duration_s"], abs=1e-9)
 
 
 def test_a_knot_edited_on_one_contour_replans_the_job(job_page, server):
