@@ -51,10 +51,10 @@ from .dualarm_state import (
     wait_until,
 )
 from .numbers import NumberField, is_typed
+from .plots import ERROR_SCALES, X_LINEAR, X_PLACEHOLDER, fitted
 from .settle import Settle
 from .worker import JobResult, Progress, Worker
 
-X_LINEAR: dict[str, Any] = {"x": {"time": False}}
 RATES = ("0.25x", "0.5x", "1x")
 DEFAULT_KS = np.asarray(grid_values(DEFAULT_GRID, DualArmParams())[1])
 EXPORT_WAIT_S = 30.0
@@ -287,8 +287,9 @@ class DualArmTab:
     def _build_plots(self) -> None:
         gui = self.client.gui
         z = np.zeros(2)
+        self._ranges: dict[int, tuple] = {}  # each chart's x range as last sent (see fitted)
         self.p_err = gui.add_uplot(
-            data=(z, z, z),
+            data=(X_PLACEHOLDER, z, z),
             series=(
                 _series("t (s)", "black"),
                 _series("relative (mm)", "#1f77b4"),
@@ -299,7 +300,7 @@ class DualArmTab:
             aspect=1.8,
         )
         self.p_force = gui.add_uplot(
-            data=(z, z, z, z),
+            data=(X_PLACEHOLDER, z, z, z),
             series=(
                 _series("t (s)", "black"),
                 _series("f_y (N)", "#1f77b4"),
@@ -311,7 +312,7 @@ class DualArmTab:
             aspect=1.8,
         )
         self.p_tau = gui.add_uplot(
-            data=(z,) * 7,
+            data=(X_PLACEHOLDER, *(z,) * 6),
             series=(
                 _series("t (s)", "black"),
                 *(_series(f"τ{j}/limit", c) for j, c in zip(JOINTS, K_COLORS, strict=False)),
@@ -513,12 +514,14 @@ class DualArmTab:
         def fin(y: np.ndarray) -> np.ndarray:
             return np.where(np.isfinite(y), y, 0.0)
 
-        self.p_err.data = (t, fin(res.rel_err_mm), fin(res.abs_err_mm))
+        fitted(self.p_err, (t, fin(res.rel_err_mm), fin(res.abs_err_mm)), X_LINEAR, self._ranges)
         f = res.f_int_N
-        self.p_force.data = (t, fin(f[:, 0]), fin(f[:, 1]), fin(np.linalg.norm(f, axis=1)))
+        forces = (t, fin(f[:, 0]), fin(f[:, 1]), fin(np.linalg.norm(f, axis=1)))
+        fitted(self.p_force, forces, X_LINEAR, self._ranges)
         u = res.tau_Nm / res.tau_limit_Nm
         one = np.ones(len(t))
-        self.p_tau.data = (t, *(fin(u[:, i]) for i in range(4)), one, -one)
+        fitted(self.p_tau, (t, *(fin(u[:, i]) for i in range(4)), one, -one), X_LINEAR,
+               self._ranges)  # fmt: skip
 
     def _status_html(
         self,
@@ -708,7 +711,7 @@ class DualArmTab:
                     _series("K_max, no friction (kN/m)", MAP_COLORS[1], dash=True),
                     _series("this run's K (kN/m)", MAP_COLORS[2], points=True, width=0),
                 ),
-                title=title, scales={"x": {"time": False}, "y": {"distr": 3}}, aspect=1.8,
+                title=title, scales=ERROR_SCALES, aspect=1.8,
             )  # fmt: skip
 
     @staticmethod

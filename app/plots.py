@@ -20,6 +20,26 @@ import viser.uplot as uplot
 MAX_POINTS = 800  # a docked chart is a few hundred pixels wide
 X_LINEAR: dict[str, Any] = {"x": {"time": False}}
 ERROR_SCALES: dict[str, Any] = {"x": {"time": False}, "y": {"distr": 3}}  # log y
+X_PLACEHOLDER = np.array([0.0, 1.0])  # a chart's x before its first data (not a zero width)
+
+
+def fitted(handle: Any, data: tuple, scales: dict[str, Any], shown: dict[int, tuple]) -> None:
+    """Set a chart's data with its x axis fixed to the data's extent. viser keeps an automatic
+    x scale's bounds relative to the data across updates, and a chart made again while the page
+    lays out (its width changed) on a busy machine kept the placeholder's 0–100 for good: the
+    data drawn as a sliver at x = 0, one page load in four to eight with the cores busy. A fixed
+    range is sent only when it changes (``shown``: the last range per chart; a new range makes
+    the chart anew in the page, with the data's extent)."""
+    x = np.asarray(data[0], dtype=float)
+    lo, hi = (float(x[0]), float(x[-1])) if len(x) else (0.0, 1.0)
+    if not hi > lo:
+        hi = lo + 1.0
+    if shown.get(id(handle)) != (lo, hi):
+        handle.scales = {**scales, "x": {"time": False, "range": (lo, hi)}}
+        shown[id(handle)] = (lo, hi)
+    handle.data = data
+
+
 ERROR_FLOOR_MM = 1e-4  # 0.1 µm: the log scale's floor (an error of 0 is drawn there)
 MICRO_TITLE = "Micro offsets (planned) and field"  # (the browser tests find the chart by it)
 MARK_INTERVAL_S = 0.125  # at most 8 marker updates per second while the animation plays
@@ -63,7 +83,7 @@ class PlotPanel:
 
     def __init__(self, gui: viser.GuiApi) -> None:
         self.error = gui.add_uplot(
-            data=(np.array([0.0, 1.0]), *[np.full(2, ERROR_FLOOR_MM)] * 3),
+            data=(X_PLACEHOLDER, *[np.full(2, ERROR_FLOOR_MM)] * 3),
             series=(
                 _series("t (s)", "black"),
                 _series("split (mm)", "#1f77b4"),
@@ -82,11 +102,12 @@ class PlotPanel:
             aspect=1.6,
         )  # fmt: skip
         self._err: tuple | None = None  # (grid, split, unsplit) last shown
+        self._ranges: dict[int, tuple] = {}  # each chart's x range as last sent (see fitted)
         self._mark_t = 0.0
         self._mark_sent = 0.0
         self._mark_shown = 0.0
         self.torque = gui.add_uplot(
-            data=(np.zeros(2),) + (np.zeros(2),) * 6,
+            data=(X_PLACEHOLDER,) + (np.zeros(2),) * 6,
             series=(
                 _series("t (s)", "black"),
                 _series("τ1 (N·m)", "#1f77b4"),
@@ -101,7 +122,7 @@ class PlotPanel:
             aspect=1.6,
         )
         self.speed = gui.add_uplot(
-            data=(np.zeros(2),) + (np.zeros(2),) * 4,
+            data=(X_PLACEHOLDER,) + (np.zeros(2),) * 4,
             series=(
                 _series("S (mm)", "black"),
                 _series("limit (eq 17)", "#7f7f7f", dash=True),
@@ -114,7 +135,7 @@ class PlotPanel:
             aspect=1.6,
         )
         self.micro = gui.add_uplot(
-            data=(np.zeros(2),) + (np.zeros(2),) * 4,
+            data=(X_PLACEHOLDER,) + (np.zeros(2),) * 4,
             series=(
                 _series("t (s)", "black"),
                 _series("Xm (mm)", "#1f77b4"),
@@ -145,19 +166,20 @@ class PlotPanel:
             t, tau = sim.t, sim.tau
             x, y1, y2 = decimate(t, [tau[:, 0], tau[:, 1]])
             one = np.ones(len(x))
-            self.torque.data = (x, y1, y2, lim[0] * one, -lim[0] * one, lim[1] * one, -lim[1] * one)
+            torques = (x, y1, y2, lim[0] * one, -lim[0] * one, lim[1] * one, -lim[1] * one)
+            fitted(self.torque, torques, X_LINEAR, self._ranges)
         if plan is not None and plan.ok:
             v = np.sqrt(np.maximum(_finite(plan.x), 0.0))
             top = 1.5 * max(float(np.max(v)), 1e-3)
             vl = np.sqrt(np.maximum(_finite(plan.x_limit, top=top**2), 0.0))
             vf = np.sqrt(np.maximum(_finite(plan.x_forward, top=top**2), 0.0))
             vb = np.sqrt(np.maximum(_finite(plan.x_backward, top=top**2), 0.0))
-            self.speed.data = decimate(plan.S * 1e3, [vl, vf, vb, v])
+            fitted(self.speed, decimate(plan.S * 1e3, [vl, vf, vb, v]), X_LINEAR, self._ranges)
         if traj is not None:
             fmm = min(robot.micro.field_half_m) * 1e3
             x, xm, ym = decimate(traj.t, [traj.micro[:, 0] * 1e3, traj.micro[:, 1] * 1e3])
             one = np.ones(len(x))
-            self.micro.data = (x, xm, ym, fmm * one, -fmm * one)
+            fitted(self.micro, (x, xm, ym, fmm * one, -fmm * one), X_LINEAR, self._ranges)
 
     def mark(self, t_s: float, *, now: float | None = None, force: bool = False) -> bool:
         """Move the error chart's dot to time ``t_s``; throttled to ``MARK_INTERVAL_S`` unless
@@ -180,7 +202,8 @@ class PlotPanel:
         assert self._err is not None
         grid, a, b = self._err
         self._mark_shown = self._mark_t
-        self.error.data = (grid, a, b, marker(grid, a, b, self._mark_t))
+        fitted(self.error, (grid, a, b, marker(grid, a, b, self._mark_t)), ERROR_SCALES,
+               self._ranges)  # fmt: skip
 
     @staticmethod
     def _error_data(sim: Any, base: Any | None, split: bool) -> tuple:
