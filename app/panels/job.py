@@ -7,6 +7,7 @@ from __future__ import annotations
 import html
 from typing import Any
 
+from mmlib.analysis.job import slower_contours
 from mmlib.stages.job_order import JobSpec, Order
 
 from .base import Panel, Tab, table_rows
@@ -53,12 +54,10 @@ def job_html(s: dict | None, n_contours: int = 0) -> str:
 
 def _levels(s: dict) -> str | None:
     """The marking speed, and the contours marked slower (their level, power scaled with it)."""
-    v, by = s.get("v_const_m_s"), s.get("v_const_by_contour_m_s") or []
+    v = s.get("v_const_m_s")
     if v is None:
         return None
-    slower = [(c, x) for c, x in zip(s.get("order") or [], by, strict=False) if x < v - 5e-4]
-    more = "".join(f", contour {c}: {x:.3f}" for c, x in slower)
-    return f"{v:.3f}{more}"
+    return f"{v:.3f}" + "".join(f", contour {c}: {x:.3f}" for c, x in slower_contours(s))
 
 
 def job_markdown(s: dict) -> str:

@@ -378,9 +378,9 @@ def marking_levels(
     after = np.concatenate([own[1:], [-1]])
     own = np.where(own >= 0, own, np.maximum(before, after))
     ks = np.flatnonzero(jp.on)
-    levels2 = np.array([
-        min(cap2, float(np.min(x_lim[own == k]))) if np.any(own == k) else cap2 for k in ks
-    ])  # fmt: skip
+    lowest = np.full(len(jp.on), np.inf)  # eq 17's bound over each piece, in one pass
+    np.minimum.at(lowest, own[own >= 0], x_lim[own >= 0])
+    levels2 = np.minimum(lowest[ks], cap2)
     bounded = levels2[np.isfinite(levels2)]
     if len(bounded):  # a contour nothing bounds (no cap, a straight line) at the others' top
         levels2 = np.where(np.isfinite(levels2), levels2, float(np.max(bounded)))
@@ -388,6 +388,19 @@ def marking_levels(
     by_piece[ks] = levels2
     top = np.where(own >= 0, by_piece[np.maximum(own, 0)], np.nan)
     return top, levels2
+
+
+SLOWER_M_S = 5e-4  # a contour marked this much under the job's level is named as slower
+
+
+def slower_contours(summary: Mapping[str, Any]) -> list[tuple[int, float]]:
+    """(contour id, level in m/s) of the contours a job summary marks under its level."""
+    v = summary.get("v_const_m_s")
+    by = summary.get("v_const_by_contour_m_s") or []
+    if v is None:
+        return []
+    order = summary.get("order") or []
+    return [(int(c), float(x)) for c, x in zip(order, by, strict=False) if x < v - SLOWER_M_S]
 
 
 def _less(p: Params) -> str:
@@ -603,5 +616,6 @@ __all__ = [
     "part_by_part_duration",
     "plan_job",
     "point_to_point",
+    "slower_contours",
     "with_contour_knots",
 ]

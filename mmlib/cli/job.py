@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from mmlib.analysis.job import plan_job
+from mmlib.analysis.job import plan_job, slower_contours
 from mmlib.cli.common import UsageError, check_outputs, progress_printer, read_design, write
 from mmlib.cli.options import (
     add_param_flags,
@@ -101,10 +101,9 @@ def run_command(args: argparse.Namespace) -> int:
             notes += res.slowdown.notes(res.v_const, res.path.contour.at)
         s = res.summary
         v = s.get("v_const_m_s") or 0.0
-        for c, x in zip(s.get("order") or [], s.get("v_const_by_contour_m_s") or [], strict=False):
-            if x < v - 5e-4:  # the torques hold this contour below the job's marking speed
-                notes.append(f"contour {c} is marked at {x:.3f} m/s ({x / v * 100:.0f} % of "
-                             f"{v:.3f} m/s: eq 17 on its path), its power scaled with the speed")  # fmt: skip
+        for c, x in slower_contours(s):  # the torques hold these below the job's marking speed
+            notes.append(f"contour {c} is marked at {x:.3f} m/s ({x / v * 100:.0f} % of "
+                         f"{v:.3f} m/s: eq 17 on its path), its power scaled with the speed")  # fmt: skip
         for note in notes:
             print(f"note: {note}")
         print(

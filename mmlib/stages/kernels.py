@@ -257,14 +257,7 @@ def arm_path(S, Sd, Sdd, knot_S, knot_xy, knot_M, lengths, D, elbow, spot, galvo
             if i < m - 1 and knot_S[i] <= s and (i == m - 2 or s < knot_S[i + 1]):
                 i += 1
             else:
-                lo, hi = 0, m
-                while lo < hi:
-                    mid = (lo + hi) // 2
-                    if knot_S[mid] > s:
-                        hi = mid
-                    else:
-                        lo = mid + 1
-                i = min(max(lo, 1), m - 1)
+                i = min(max(right_of(knot_S, s, 0, m), 1), m - 1)
         h = knot_S[i] - knot_S[i - 1]
         a = (knot_S[i] - s) / h
         b = 1.0 - a
@@ -369,13 +362,7 @@ def polyline_at(s_in, vs, pp, closed):
             lo, hi = 0, m
             if g + 8 < m and vs[g] <= s < vs[g + 8]:  # a few segments on: bisect only those
                 lo, hi = g, g + 8
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if vs[mid] > s:
-                    hi = mid
-                else:
-                    lo = mid + 1
-            g = min(max(lo - 1, 0), m - 2)
+            g = min(max(right_of(vs, s, lo, hi) - 1, 0), m - 2)
         u = (s - vs[g]) / (vs[g + 1] - vs[g])
         out[r, 0] = pp[g, 0] * (1.0 - u) + pp[g + 1, 0] * u
         out[r, 1] = pp[g, 1] * (1.0 - u) + pp[g + 1, 1] * u
@@ -395,14 +382,7 @@ def plan_sample(t_in, pt, pS, sdot, sddot, duration):
         t = min(max(t_in[r], 0.0), duration)
         # searchsorted(pt, t, side="right") − 1, kept in 0 … m − 2
         if not (pt[k] <= t and (k == m - 2 or t < pt[k + 1])):
-            lo, hi = 0, m
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if pt[mid] > t:
-                    hi = mid
-                else:
-                    lo = mid + 1
-            k = min(max(lo - 1, 0), m - 2)
+            k = min(max(right_of(pt, t, 0, m) - 1, 0), m - 2)
         tau = t - pt[k]
         v0, u = sdot[k], sddot[k]
         S[r] = min(pS[k] + v0 * tau + 0.5 * u * (tau * tau), pS[m - 1])
@@ -411,6 +391,19 @@ def plan_sample(t_in, pt, pS, sdot, sddot, duration):
         else:
             Sd[r], Sdd[r] = max(v0 + u * tau, 0.0), u
     return S, Sd, Sdd
+
+
+@helper
+def right_of(x, v, lo, hi):
+    """The first index i in lo … hi with x[i] > v (x ascending; hi when none): numpy's
+    searchsorted(x, v, side="right") over x[lo:hi], by bisection."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x[mid] > v:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
 
 
 # the Taylor series' factors as products (a division costs some 15 multiplications' time)
