@@ -63,8 +63,11 @@ def test_a_contour_the_micro_cannot_follow_is_named(tmp_path, capsys, monkeypatc
     m = re.search(
         r"field: contour 0 takes the micro out of its field at \(([-\d.]+), ([-\d.]+)\) mm", msg
     )
-    assert m, msg  # a place on contour 0's edge (x 850–890 mm, y 150 mm)
-    assert 850 <= float(m.group(1)) <= 890 and float(m.group(2)) == 150.0, msg
+    assert m, msg  # a place on contour 0's edge (the square x, y 850–890, 150–190 mm)
+    x, y = float(m.group(1)), float(m.group(2))
+    along_x = 850 <= x <= 890 and y in (150.0, 190.0)
+    along_y = 150 <= y <= 190 and x in (850.0, 890.0)
+    assert along_x or along_y, msg
     assert "less the 9.00 mm margin" in msg and "add knots" in msg
 
 

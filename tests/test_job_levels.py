@@ -11,21 +11,29 @@ from mmlib.design import Params
 from mmlib.io.job_io import job_from_bytes
 from tests.test_job_knots import SHAPES
 
+# two rectangles the torques hold back at their corners with a torque reserve of 0.3, and a
+# circle between them they do not (the arm's radius on it is 22 mm less the field)
+RECTS_AND_CIRCLE = b"""<svg xmlns="http://www.w3.org/2000/svg" width="160mm" height="100mm"
+viewBox="0 0 160 100"><rect x="5" y="30" width="40" height="30" fill="none" stroke="black"/>
+<circle cx="90" cy="45" r="22" fill="none" stroke="black"/>
+<rect x="120" y="30" width="30" height="30" fill="none" stroke="black"/></svg>"""
+ALPHA = 0.3
+
 
 @pytest.fixture(scope="module")
-def shapes_auto(robot):
-    cs, _, _ = job_from_bytes(SHAPES, "shapes.svg", robot=robot)
-    return plan_job(cs, Params.defaults(robot), robot, order="auto")
+def held_back(robot):
+    cs, _, _ = job_from_bytes(RECTS_AND_CIRCLE, "rc.svg", robot=robot)
+    return plan_job(cs, Params.defaults(robot, alpha=ALPHA), robot, order="auto")
 
 
-def test_a_contour_the_torques_hold_back_slows_alone(shapes_auto):
-    r = shapes_auto
+def test_a_contour_the_torques_hold_back_slows_alone(held_back):
+    r = held_back
     s = r.summary
     levels = r.levels  # (the summary rounds them to the µm/s)
     assert s["v_const_by_contour_m_s"] == pytest.approx(levels, abs=1e-6)
-    assert len(levels) == s["n_contours"] == 4
+    assert len(levels) == s["n_contours"] == 3
     assert s["v_const_m_s"] == pytest.approx(max(levels)) == pytest.approx(0.53)
-    assert min(levels) < 0.5  # (the triangle in this order: 0.350 m/s)
+    assert max(levels[0], levels[2]) < 0.5  # (the rectangles: 0.469 and 0.481 m/s)
     jp, tr = r.path, r.traj
     for k, v in zip(np.flatnonzero(jp.on), levels, strict=True):
         inside = (tr.s > jp.starts[k] + 0.01) & (tr.s < jp.ends[k] - 0.01)
@@ -39,9 +47,29 @@ def test_a_contour_the_torques_hold_back_slows_alone(shapes_auto):
 
 
 def test_the_command_line_says_which_contours_are_slower(tmp_path, capsys):
-    f = tmp_path / "shapes.svg"
-    f.write_bytes(SHAPES)
-    assert main(["job", str(f), "--order", "auto"]) == 0
+    f = tmp_path / "rc.svg"
+    f.write_bytes(RECTS_AND_CIRCLE)
+    assert main(["job", str(f), "--order", "auto", "--alpha", str(ALPHA)]) == 0
     out = capsys.readouterr().out
     slow = [ln for ln in out.splitlines() if ln.startswith("note: contour") and "marked at" in ln]
     assert len(slow) == 2 and all("power scaled" in ln for ln in slow)
+
+
+def test_the_four_shapes_in_the_automatic_order_fly_without_stopping(robot):
+    """Entries chosen for the flights' time, not their length: a flight that had to turn back
+    stopped the arm twice (the automatic order took 1.113 s, 0.935 s as drawn, 0.954 s part by
+    part). Now every contour is marked at the process speed, no flight drops below it, and the
+    automatic order, which must mark the inner rectangle before the circle round it, takes
+    about the drawn order's time."""
+    cs, _, _ = job_from_bytes(SHAPES, "shapes.svg", robot=robot)
+    p = Params.defaults(robot)
+    auto = plan_job(cs, p, robot, order="auto")
+    drawn = plan_job(cs, p, robot, order="drawn")
+    assert auto.levels == pytest.approx([0.53] * 4)
+    jp, tr = auto.path, auto.traj
+    for k in np.flatnonzero(~jp.on):
+        flight = (tr.s >= jp.starts[k]) & (tr.s <= jp.ends[k])
+        assert np.min(tr.spot_speed[flight]) > 0.53 * 0.99
+    a = auto.summary["duration_s"]
+    assert a < auto.summary["part_by_part_duration_s"]
+    assert a < 1.01 * drawn.summary["duration_s"]

@@ -3,14 +3,13 @@
 Order ``auto``: nearest neighbour from the first contour's start, then 2-opt on the travel between
 contours (the exit of one to the entry of the next), every contour lying inside another marked
 before it (a part cut out before its hole is lost: inner shapes first, as cut planners do).
-Order ``drawn``: the drawing's own order. Either way each closed contour is entered at the point
-nearest to where the spot comes from, in the direction that turns least there; an open contour
-at its nearer end.
+Order ``drawn``: the drawing's own order. Either way each closed contour is entered where, and in
+the direction, the flights in and out take least time (:func:`visits_for`); an open contour at
+the end that does.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from mmlib.stages.contour import Contour
+from mmlib.stages.flight import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S, fastest_times
 
 TWO_OPT_ROUNDS = 3  # nearest entry points re-picked between rounds of 2-opt
 
@@ -143,77 +143,132 @@ def _ends(contour: Contour, entry_s: float, reverse: bool) -> tuple[np.ndarray, 
     return (b, a) if reverse else (a, b)
 
 
-TURN_COST_M = 0.02  # a full turn-back at an entry or exit costs as much as this much travel
+CANDIDATE_STEP_M = 0.01  # a closed contour's entry candidates: the middle of every ≤ 10 mm piece
+MAX_CANDIDATES = 48  # … of at most this many pieces (either way round: twice as many)
+ENTRY_SWEEPS = 3  # passes re-picking the entries, each between its neighbours' entries
 
 
-def _closed_entry(
-    c: Contour, here: np.ndarray, leaving: np.ndarray | None, nxt: np.ndarray | None
-) -> tuple[float, bool]:
-    """Entry (= exit) of a closed contour and its direction: short travel in and out, and as
-    little turning as it can (the arm meets the loop along its tangent and leaves toward the
-    next contour). Candidates: the nearest point and every edge's midpoint (never a corner:
-    the laser switches on on a straight stretch)."""
+@dataclass(frozen=True)
+class _Candidates:
+    """Where and which way a contour can be entered, and where it is then left."""
+
+    s: np.ndarray  # (m,) entry arc lengths along the drawn contour
+    rev: np.ndarray  # (m,) bool
+    p_in: np.ndarray  # (m, 2) entry points
+    t_in: np.ndarray  # (m, 2) entry tangents
+    p_out: np.ndarray  # (m, 2) exit points
+    t_out: np.ndarray  # (m, 2) exit tangents
+
+
+def _candidates(c: Contour) -> _Candidates:
+    """A closed contour: the middle of every piece of at most CANDIDATE_STEP_M of every edge
+    (never a corner: the laser switches on on a straight stretch), either way round, left where
+    it was entered along the same tangent. An open contour: either end."""
+    if not c.closed:
+        pts = c.path_points
+        t0, t1 = _units(np.array([pts[1] - pts[0], pts[-1] - pts[-2]]))
+        return _Candidates(np.array([0.0, c.length]), np.array([False, True]),
+                           np.array([pts[0], pts[-1]]), np.array([t0, -t1]),
+                           np.array([pts[-1], pts[0]]), np.array([t1, -t0]))  # fmt: skip
     a, b = c.path_points[:-1], c.path_points[1:]
-    seg = b - a
-    seg_len = np.linalg.norm(seg, axis=1)
-    tan = seg / np.maximum(seg_len, 1e-15)[:, None]
-    s_near = c.project_point(here)[0]
-    k_near = int(np.clip(np.searchsorted(c.vertex_s, s_near, side="right") - 1, 0, len(a) - 1))
-    cand_s = np.concatenate([[s_near], c.vertex_s[:-1] + 0.5 * seg_len])
-    p = np.vstack([c.point_at(s_near), 0.5 * (a + b)])
-    tan = np.vstack([tan[k_near : k_near + 1], tan])
-    d_in = p - here
-    n_in = np.linalg.norm(d_in, axis=1)
-    u_in = d_in / np.maximum(n_in, 1e-12)[:, None]
-    if leaving is not None:
-        u_in = u_in + leaving
-        u_in /= np.maximum(np.linalg.norm(u_in, axis=1), 1e-12)[:, None]
-    cost = n_in.copy()
-    out = np.zeros_like(u_in)
-    if nxt is not None:
-        d_out = nxt - p
-        n_out = np.linalg.norm(d_out, axis=1)
-        cost += n_out
-        out = d_out / np.maximum(n_out, 1e-12)[:, None]
-    best = (math.inf, 0.0, False)
-    for sign, rev in ((1.0, False), (-1.0, True)):
-        tt = sign * tan
-        turn = (1 - np.einsum("ij,ij->i", tt, u_in)) + (1 - np.einsum("ij,ij->i", tt, out))
-        total = cost + 0.5 * TURN_COST_M * turn
-        k = int(np.argmin(total))
-        if total[k] < best[0]:
-            best = (float(total[k]), float(cand_s[k]), rev)
-    return best[1], best[2]
+    seg_len = np.hypot(*(b - a).T)
+    pieces = np.maximum(1, np.ceil(seg_len / CANDIDATE_STEP_M)).astype(int)
+    k = np.repeat(np.arange(len(a)), pieces)
+    j = np.arange(len(k)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    s = c.vertex_s[k] + (j + 0.5) * (seg_len / pieces)[k]
+    if len(s) > MAX_CANDIDATES:
+        s, k = (x[np.linspace(0, len(s) - 1, MAX_CANDIDATES).astype(int)] for x in (s, k))
+    t = _units(b[k] - a[k])
+    p = a[k] + (s - c.vertex_s[k])[:, None] * t
+    s2, rev = np.concatenate([s, s]), np.repeat([False, True], len(s))
+    p2, t2 = np.vstack([p, p]), np.vstack([t, -t])
+    return _Candidates(s2, rev, p2, t2, p2, t2)
+
+
+def _units(d: np.ndarray) -> np.ndarray:
+    return d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+
+
+def _nearest_entries(contours: list[Contour], seq: list[int]) -> list[Visit]:
+    """The first contour from its own start, every other one at the point nearest to where
+    the spot comes from, in the drawn direction (an open one at its nearer end)."""
+    out: list[Visit] = []
+    here = contours[seq[0]].points[0]
+    for i in seq:
+        c = contours[i]
+        s, rev = (0.0, False) if not out and c.closed else _entry(c, here, None)
+        out.append(Visit(i, s, rev))
+        here = _ends(c, s, rev)[1]
+    return out
+
+
+def _ends_and_tangents(c: Contour, v: Visit) -> tuple[np.ndarray, ...]:
+    """A visit's entry point, entry tangent, exit point and exit tangent."""
+    pts = marked_points(c, v.entry_s, v.reverse)
+    d0, d1 = pts[1] - pts[0], pts[-1] - pts[-2]
+    unit = [d / max(float(np.linalg.norm(d)), 1e-12) for d in (d0, d1)]
+    return pts[0], unit[0], pts[-1], unit[1]
+
+
+def _repicked(
+    contours: list[Contour], out: list[Visit], cands: list[_Candidates], ns: list[int],
+    flight: tuple[float, float],
+) -> list[Visit]:  # fmt: skip
+    """The visits at positions ``ns`` (no two next to each other) entered where the flights in
+    from the visit before and out to the visit after take least time, all at once."""
+    if not ns:
+        return out
+    speed, accel = flight
+    group = np.concatenate([np.full(len(cands[n].s), k) for k, n in enumerate(ns)])
+    mine = {f: np.concatenate([getattr(cands[n], f) for n in ns])
+            for f in ("s", "rev", "p_in", "t_in", "p_out", "t_out")}  # fmt: skip
+    cost = np.zeros(len(group))
+    for side in (-1, 1):  # the flight in from the visit before, then out to the one after
+        there = [n + side for n in ns]
+        has = np.array([0 <= m < len(out) for m in there])
+        if not np.any(has):
+            continue
+        q, w = np.zeros((len(ns), 2)), np.zeros((len(ns), 2))
+        for k, m in enumerate(there):
+            if has[k]:
+                e = _ends_and_tangents(contours[out[m].index], out[m])
+                q[k], w[k] = (e[2], e[3]) if side < 0 else (e[0], e[1])
+        q, w = q[group], speed * w[group]
+        if side < 0:
+            t = fastest_times(q, w, mine["p_in"], speed * mine["t_in"], accel)
+        else:
+            t = fastest_times(mine["p_out"], speed * mine["t_out"], q, w, accel)
+        cost += np.where(has[group], t, 0.0)
+    order = np.lexsort((cost, group))
+    first = order[np.searchsorted(group[order], np.arange(len(ns)))]
+    out = list(out)
+    for n, k in zip(ns, first, strict=True):
+        out[n] = Visit(out[n].index, float(mine["s"][k]), bool(mine["rev"][k]))
+    return out
 
 
 def visits_for(
-    contours: list[Contour], seq: list[int], start: np.ndarray | None = None, quick: bool = False
+    contours: list[Contour],
+    seq: list[int],
+    quick: bool = False,
+    flight: tuple[float, float] = (DEFAULT_SPEED_M_S, DEFAULT_ACCEL_M_S2),
 ) -> list[Visit]:
-    """Entry points and directions along the sequence ``seq`` (see :func:`_closed_entry`;
-    ``quick``: the nearest point, in the drawn direction, as the 2-opt rounds use)."""
-    out: list[Visit] = []
-    here = contours[seq[0]].points[0] if start is None else np.asarray(start, dtype=float)
-    leaving: np.ndarray | None = None  # the exit tangent of the contour before
-    for n, i in enumerate(seq):
-        c = contours[i]
-        if start is None and not out and c.closed:
-            s, rev = 0.0, False  # the job starts at the first contour's own start
-        elif c.closed and not quick:
-            nxt = None
-            if n + 1 < len(seq):
-                q = contours[seq[n + 1]].points
-                nxt = q[int(np.argmin(np.einsum("ij,ij->i", q - here, q - here)))]
-            s, rev = _closed_entry(c, here, leaving, nxt)
-        else:
-            s, rev = _entry(c, here, None)
-        out.append(Visit(i, s, rev))
-        if quick:  # only where the spot leaves matters for the next entry
-            here = _ends(c, s, rev)[1]
-            continue
-        pts = marked_points(c, s, rev)
-        here = pts[-1]
-        d = pts[-1] - pts[-2]
-        leaving = d / max(float(np.linalg.norm(d)), 1e-12)
+    """Entry points and directions along the sequence ``seq``: the nearest ones (``quick``, as
+    the 2-opt rounds use), then ENTRY_SWEEPS passes choosing each entry for the time of the
+    flights in and out (:func:`mmlib.stages.flight.fastest_times`: the spot meets and leaves
+    each contour along its tangent at the speed ``flight[0]``, the arm accelerating at
+    ``flight[1]``, so an entry whose tangent points away from where the spot goes next costs
+    the time of turning back, not just its length). The first contour too: its drawn start may
+    be a corner, where the flight out would have to turn. (Entries chosen for length plus a
+    guess at turning, 20 mm of travel for a turn-back, left a flight that stopped the arm on
+    the four-shape test drawing.)"""
+    out = _nearest_entries(contours, seq)
+    if quick or len(seq) < 2:
+        return out
+    cands = [_candidates(contours[i]) for i in seq]
+    for _ in range(ENTRY_SWEEPS):  # odd positions, then even: each pass's picks are apart
+        for parity in (1, 0):
+            out = _repicked(contours, out, cands, list(range(parity, len(seq), 2)), flight)
     return out
 
 
@@ -306,17 +361,25 @@ def inside_ok(seq: list[int], inside: list[set[int]]) -> bool:
     return all(pos[o] > pos[i] for i, outs in enumerate(inside) for o in outs)
 
 
-def order_job(contours: list[Contour], order: Order | str = Order.AUTO) -> list[Visit]:
-    """The visits of a job: :class:`Order` ``auto`` or ``drawn``."""
+def order_job(
+    contours: list[Contour],
+    order: Order | str = Order.AUTO,
+    speed_m_s: float = DEFAULT_SPEED_M_S,
+    accel_m_s2: float = DEFAULT_ACCEL_M_S2,
+) -> list[Visit]:
+    """The visits of a job: :class:`Order` ``auto`` or ``drawn``; the entries chosen for the
+    flights of a spot meeting and leaving each contour at ``speed_m_s`` with an arm that
+    accelerates at ``accel_m_s2``."""
     order = Order(order)
     if not contours:
         return []
+    flight = (speed_m_s, accel_m_s2)
     if order is Order.DRAWN:
-        return visits_for(contours, list(range(len(contours))))
+        return visits_for(contours, list(range(len(contours))), flight=flight)
     inside = containers(contours)
     seq = _nearest_neighbour(contours, inside)
     seq = _two_opt(contours, seq, inside)
-    return visits_for(contours, seq)
+    return visits_for(contours, seq, flight=flight)
 
 
 __all__ = [

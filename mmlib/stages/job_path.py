@@ -17,11 +17,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mmlib.stages.contour import Contour
+from mmlib.stages.flight import (
+    DEFAULT_ACCEL_M_S2,
+    DEFAULT_SPEED_M_S,
+    flight_time,
+    flight_times,
+)
 from mmlib.stages.job_order import Visit
 
 RUN_UP_M = 2e-3  # the straight lead-in / lead-out of a transition (the tangent kept across)
-DEFAULT_SPEED_M_S = 0.53  # the spot's speed at a laser switch, when the job does not say
-DEFAULT_ACCEL_M_S2 = 50.0  # the arm's acceleration, when the job does not say (m/s²)
 TRANSITION_STEP_M = 2e-3  # a transition's curve sampled at about this spacing (laser off)
 
 
@@ -62,34 +66,12 @@ def _entry_tangent(pts: np.ndarray) -> np.ndarray:
     return _unit(pts[1] - pts[0])
 
 
-def flight_time(
-    p0: np.ndarray, w0: np.ndarray, p1: np.ndarray, w1: np.ndarray, accel: float
-) -> float:
-    """The shortest time T in which the least-effort move from p0 at velocity w0 to p1 at w1
-    keeps its acceleration within ``accel`` (s). The least-effort move (the double integrator's
-    minimum of ∫|a|² dt) has an acceleration linear in t, so its peak is at an end:
-    a(0) = α, a(T) = α + βT, with β = (6(w1 − w0)T − 12(p1 − p0 − w0 T)) / T³ and
-    α = (w1 − w0)/T − βT/2. Bisection on T (the peak falls as T grows, up to the ends' speeds)."""
-    dx, dy = float(p1[0] - p0[0]), float(p1[1] - p0[1])
-    vx, vy = float(w1[0] - w0[0]), float(w1[1] - w0[1])
-    ux, uy = float(w0[0]), float(w0[1])
-    lo, hi = 1e-4, 10.0
-    for _ in range(40):
-        T = math.sqrt(lo * hi)
-        Dx, Dy = dx - ux * T, dy - uy * T
-        bx, by = (6 * vx * T - 12 * Dx) / T**3, (6 * vy * T - 12 * Dy) / T**3
-        ax, ay = vx / T - bx * T / 2, vy / T - by * T / 2
-        peak = max(math.hypot(ax, ay), math.hypot(ax + bx * T, ay + by * T))
-        lo, hi = (T, hi) if peak > accel else (lo, T)
-    return hi
-
-
 def transition(
     a: np.ndarray, ta: np.ndarray, b: np.ndarray, tb: np.ndarray,
     speed_m_s: float = DEFAULT_SPEED_M_S, accel_m_s2: float = DEFAULT_ACCEL_M_S2,
 ) -> np.ndarray:  # fmt: skip
     """Points after exit ``a`` (unit tangent ``ta``) up to entry ``b`` (``tb``): a straight
-    lead-out to p0, the least-effort move's path to p1 (see :func:`flight_time`), a straight
+    lead-out to p0, the least-effort move's path to p1 (:mod:`mmlib.stages.flight`), a straight
     lead-in to b. That move is a cubic in time, so its path is the cubic Hermite curve with end
     tangents speed·T·ta and speed·T·tb, T its shortest time at ``accel_m_s2``: the curve the arm
     can fly fastest, not a detour. (The tangents used to be the chord's length, as if the move
@@ -99,7 +81,13 @@ def transition(
     its torques need."""
     p0, p1 = a + RUN_UP_M * ta, b - RUN_UP_M * tb
     T = flight_time(p0, speed_m_s * ta, p1, speed_m_s * tb, accel_m_s2)
-    m = speed_m_s * T
+    return _flown(p0, ta, p1, tb, b, speed_m_s * T)
+
+
+def _flown(
+    p0: np.ndarray, ta: np.ndarray, p1: np.ndarray, tb: np.ndarray, b: np.ndarray, m: float
+) -> np.ndarray:
+    """The points p0 … p1 → b of a transition whose Hermite tangents are m long."""
     d = float(np.linalg.norm(p1 - p0))
     n = max(8, int(np.ceil(3.0 * max(d, m) / TRANSITION_STEP_M)))  # the curve ≤ ~3 × that
     u = np.linspace(0.0, 1.0, n + 1)[:, None]
@@ -112,6 +100,14 @@ def transition(
 Accel = Callable[[np.ndarray, np.ndarray], float]  # the arm's acceleration at a point, along u
 
 
+def _accel(accel: Accel | None, a: np.ndarray, b: np.ndarray) -> float:
+    """The arm's acceleration for the flight from a to b: at its middle, along it."""
+    if accel is None or float(np.linalg.norm(b - a)) <= 1e-9:
+        return DEFAULT_ACCEL_M_S2
+    got = accel(0.5 * (a + b), _unit(b - a))
+    return got if math.isfinite(got) and got > 0 else DEFAULT_ACCEL_M_S2
+
+
 def build_job_path(
     contours: list[Contour],
     visits: list[Visit],
@@ -121,20 +117,18 @@ def build_job_path(
     """P through the visits in order (see the module docstring). ``speed_m_s``: the spot's speed
     where it leaves and meets a contour; ``accel(p, u)``: the arm's acceleration at p along u
     (m/s²; default a constant), which shapes each transition (:func:`transition`)."""
-    pieces: list[tuple[np.ndarray, int, bool]] = []
-    prev: np.ndarray | None = None
-    for v in visits:
-        pts = v.path(contours[v.index])
-        if prev is not None:
-            a, b = prev[-1], pts[0]
-            acc = DEFAULT_ACCEL_M_S2
-            if accel is not None and float(np.linalg.norm(b - a)) > 1e-9:
-                got = accel(0.5 * (a + b), _unit(b - a))
-                acc = got if math.isfinite(got) and got > 0 else acc
-            tr = transition(a, _exit_tangent(prev), b, _entry_tangent(pts), speed_m_s, acc)
-            pieces.append((tr, -1, False))
-        pieces.append((pts, v.index, True))
-        prev = pts
+    paths = [v.path(contours[v.index]) for v in visits]
+    pieces: list[tuple[np.ndarray, int, bool]] = [(paths[0], visits[0].index, True)]
+    if len(paths) > 1:  # every flight's time at once (the bisection vectorised)
+        ta = np.array([_exit_tangent(q) for q in paths[:-1]])
+        tb = np.array([_entry_tangent(q) for q in paths[1:]])
+        a, b = np.array([q[-1] for q in paths[:-1]]), np.array([q[0] for q in paths[1:]])
+        p0, p1 = a + RUN_UP_M * ta, b - RUN_UP_M * tb
+        acc = np.array([_accel(accel, a[n], b[n]) for n in range(len(a))])
+        T = flight_times(p0, speed_m_s * ta, p1, speed_m_s * tb, acc)
+        for n, v in enumerate(visits[1:]):
+            tr = _flown(p0[n], ta[n], p1[n], tb[n], b[n], speed_m_s * float(T[n]))
+            pieces += [(tr, -1, False), (paths[n + 1], v.index, True)]
     chain = [pieces[0][0]]
     starts, ends, ids, on = [], [], [], []
     s = 0.0
@@ -155,4 +149,11 @@ def build_job_path(
     return JobPath(path, arr[0] * scale, arr[1] * scale, np.asarray(ids), np.asarray(on))
 
 
-__all__ = ["RUN_UP_M", "JobPath", "build_job_path", "flight_time", "transition"]
+__all__ = [
+    "DEFAULT_SPEED_M_S",
+    "RUN_UP_M",
+    "JobPath",
+    "build_job_path",
+    "flight_time",
+    "transition",
+]

@@ -237,16 +237,18 @@ def _galvo_run(
     gain: float = 0.0,
     os_: int = 1,
     servos: Servos | None = None,
+    start: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Both galvo axes driven by commands u (n, 2) (V), clipped at ±vmax, from rest in equilibrium
-    with the first applied command; with ``wanted`` (K, 2) the outer angle loop (see
-    :func:`mmlib.stages.kernels.galvo_run`). ``servos``: each axis's own servo (default ``up``'s
-    on both). Returns the applied commands and θ (deg), (n, 2) each.
+    with the first applied command, or with the static command ``start`` (2,) (V) when given;
+    with ``wanted`` (K, 2) the outer angle loop (see :func:`mmlib.stages.kernels.galvo_run`).
+    ``servos``: each axis's own servo (default ``up``'s on both). Returns the applied commands
+    and θ (deg), (n, 2) each.
     """
     axes = [up, up] if servos is None else [sv.micro(up) for sv in servos]
     Ad, Bd = (np.stack(m) for m in zip(*(galvo_discrete(a) for a in axes), strict=True))
     u = np.ascontiguousarray(u, dtype=float)
-    u0 = np.clip(u[0], -vmax, vmax)
+    u0 = np.clip(u[0] if start is None else start, -vmax, vmax)
     g = np.array([a.gain_deg_per_V for a in axes])
     x0 = np.column_stack([u0 * g, np.zeros(2)])  # at rest: θ = g u
     w = np.zeros((0, 2)) if wanted is None else np.ascontiguousarray(wanted, dtype=float)
@@ -481,14 +483,19 @@ def simulate(
         wanted = None
         if mode is MicroMode.INTERP:
             u_cmd = _micro_commands_interp(traj, run, robot, model, target_at)
+            start = None
         else:
             u_cmd, wanted = _micro_commands_feedforward(traj, run, robot, model, target_at)
+            # the mirrors start at rest where the plan starts them: the first feedforward command
+            # also holds the start's acceleration (a job starting on a straight edge from rest
+            # began 0.085 mm off when the galvo was put in equilibrium with it)
+            start = wanted[0] / np.array([sv.gain_deg_per_V for sv in model.servos])
         vmax = up.voltage_limit_V if opt.voltage_limit else math.inf
         if not opt.galvo_feedback:
             wanted = None
         g_true = 0.5 * (real.servos[0].gain_deg_per_V + real.servos[1].gain_deg_per_V)
         gain = opt.galvo_feedback_gain / g_true  # deg of error → V
-        u, theta_m = _galvo_run(u_cmd, true.micro, vmax, wanted, gain, os_, real.servos)
+        u, theta_m = _galvo_run(u_cmd, true.micro, vmax, wanted, gain, os_, real.servos, start)
         u_sat = 0.0
         if opt.voltage_limit:
             a, lim_V = np.abs(u), up.voltage_limit_V  # per column: any(axis=1) costs 10× this
