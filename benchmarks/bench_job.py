@@ -33,6 +33,7 @@ from mmlib.stages.job_order import order_job
 from mmlib.stages.simulate import simulate
 
 WINDOW = 100  # micro periods (10 ms)
+SEEDS = (1, 2, 3, 4)  # the sheet's shuffles (3 is the one tabled in full)
 
 
 def load() -> str:
@@ -161,16 +162,21 @@ def dozen(robot) -> None:
           f"itself {a['marking_s']:.3f} s against {a['path_length_m'] / 0.53:.3f} s of contour at "
           "0.53 m/s")  # fmt: skip
     print(f"  entry speeds (m/s): {sorted(set(a['entry_speed_m_s'][1:]))}")
-    print("  the same sheet with other part sizes (12 parts, 20–60 mm apart, shuffled; where the")
-    print("  travel is a larger share of the job the order counts for more):")
+    print("  the same sheet with other part sizes and other shuffles (12 parts, 20–60 mm apart;")
+    print("  where the travel is a larger share of the job the order counts for more):")
     for size in (0.015, 0.025, 0.035, 0.05, 0.07):
-        cs = sheet(12, size, (0.02, 0.06), seed=3)
-        r = {o: plan_job(cs, p, robot, order=o).summary for o in ("drawn", "auto")}
-        a, d = r["auto"], r["drawn"]
-        print(f"    parts {size * 0.6e3:2.0f}–{size * 1e3:2.0f} mm: drawn {d['duration_s']:.3f} s, auto "
-              f"{a['duration_s']:.3f} s, auto ÷ drawn {a['duration_s'] / d['duration_s']:.3f}, "
-              f"laser on {a['laser_on_fraction'] * 100:.0f} %, auto ÷ part by part "
-              f"{a['duration_s'] / a['part_by_part_duration_s']:.3f}")  # fmt: skip
+        row = []
+        for seed in SEEDS:
+            cs = sheet(12, size, (0.02, 0.06), seed=seed)
+            r = {o: plan_job(cs, p, robot, order=o).summary for o in ("drawn", "auto")}
+            row.append((r["auto"]["duration_s"] / r["drawn"]["duration_s"],
+                        r["auto"]["laser_on_fraction"],
+                        r["auto"]["duration_s"] / r["auto"]["part_by_part_duration_s"]))  # fmt: skip
+        ratio, on, pbp = (np.array(x) for x in zip(*row, strict=True))
+        print(f"    parts {size * 0.6e3:2.0f}–{size * 1e3:2.0f} mm: auto ÷ drawn "
+              f"{' '.join(f'{x:.3f}' for x in ratio)} (seeds {SEEDS}; median "
+              f"{np.median(ratio):.3f}), laser on {np.median(on) * 100:.0f} %, auto ÷ part by "
+              f"part {np.median(pbp):.3f} (medians)")  # fmt: skip
 
 
 def scaling(robot, sizes, repeat: int) -> None:

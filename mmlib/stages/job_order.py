@@ -121,17 +121,14 @@ def _same(a: Contour, b: Contour) -> bool:
     return a.points.shape == b.points.shape and bool(np.allclose(a.points, b.points))
 
 
-def _entry(contour: Contour, frm: np.ndarray, heading: np.ndarray | None) -> tuple[float, bool]:
-    """Entry arc length and direction: the nearest point; closed contours turn least there."""
+def _entry(contour: Contour, frm: np.ndarray) -> tuple[float, bool]:
+    """Entry arc length and direction: the nearest point, the drawn way round (an open contour:
+    its nearer end)."""
     if not contour.closed:
         a, b = contour.points[0], contour.points[-1]
         return (0.0, False) if np.linalg.norm(a - frm) <= np.linalg.norm(b - frm) else (
             contour.length, True)  # fmt: skip
-    s0, _ = contour.project_point(frm)
-    if heading is None:
-        return s0, False
-    t = contour.tangent(np.array([s0]))[0]
-    return s0, bool(np.dot(t, heading) < 0)
+    return contour.project_point(frm)[0], False
 
 
 def _ends(contour: Contour, entry_s: float, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -196,7 +193,7 @@ def _nearest_entries(contours: list[Contour], seq: list[int]) -> list[Visit]:
     here = contours[seq[0]].points[0]
     for i in seq:
         c = contours[i]
-        s, rev = (0.0, False) if not out and c.closed else _entry(c, here, None)
+        s, rev = (0.0, False) if not out and c.closed else _entry(c, here)
         out.append(Visit(i, s, rev))
         here = _ends(c, s, rev)[1]
     return out
@@ -301,7 +298,7 @@ def _nearest_neighbour(contours: list[Contour], inside: list[set[int]]) -> list[
         d = np.einsum("ij,ij->i", pts - here, pts - here)
         d[done[owner] | blocked[owner]] = np.inf
         i = int(owner[int(np.argmin(d))])
-        s, rev = _entry(contours[i], here, None)
+        s, rev = _entry(contours[i], here)
         here = _ends(contours[i], s, rev)[1]
         seq.append(i)
         done[i] = True
