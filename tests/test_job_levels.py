@@ -73,3 +73,14 @@ def test_the_four_shapes_in_the_automatic_order_fly_without_stopping(robot):
     a = auto.summary["duration_s"]
     assert a < auto.summary["part_by_part_duration_s"]
     assert a < 1.01 * drawn.summary["duration_s"]
+
+
+def test_the_mirrors_start_at_rest_where_the_plan_starts_them(robot):
+    """The first feedforward command also holds the start's acceleration; the galvo put in
+    equilibrium with it began 0.068° off its planned angle (0.074 mm of spot error at t = 0 on
+    the four shapes, entered on a straight edge from rest)."""
+    cs, _, _ = job_from_bytes(SHAPES, "shapes.svg", robot=robot)
+    r = plan_job(cs, Params.defaults(robot), robot, order="auto")
+    np.testing.assert_allclose(r.sim.theta_m_deg[0], r.traj.theta_m_deg[0], atol=5e-3)
+    assert r.sim.err[0] < 0.005e-3
+    assert r.summary["max_err_mm"] < 0.03

@@ -16,6 +16,7 @@ DEFAULT_SPEED_M_S = 0.53  # the spot's speed at a laser switch, when the job doe
 DEFAULT_ACCEL_M_S2 = 50.0  # the arm's acceleration, when the job does not say (m/s²)
 FLIGHT_BISECTIONS = 24  # on log T over 1e-4 … 10 s: T to a relative 1e-6
 T_RANGE_S = (1e-4, 10.0)
+SPLIT_BISECTIONS = 12  # the acceleration's split between chord and normal, to π/2 ÷ 4096
 
 
 def flight_times(
@@ -78,7 +79,7 @@ def fastest_times(
     n0, n1 = np.sum(w0 * n, axis=-1), np.sum(w1 * n, axis=-1)
     zero = np.zeros_like(L)
     lo, hi = zero.copy(), np.full_like(L, 0.5 * np.pi)
-    for _ in range(FLIGHT_BISECTIONS):
+    for _ in range(SPLIT_BISECTIONS):
         th = 0.5 * (lo + hi)  # the share of the acceleration across the chord
         t_across = _axis_time(zero, n0, n1, accel * np.sin(th))
         across = t_across > _axis_time(L, u0, u1, accel * np.cos(th))

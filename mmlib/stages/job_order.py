@@ -142,7 +142,7 @@ def _ends(contour: Contour, entry_s: float, reverse: bool) -> tuple[np.ndarray, 
 
 CANDIDATE_STEP_M = 0.01  # a closed contour's entry candidates: the middle of every ≤ 10 mm piece
 MAX_CANDIDATES = 48  # … of at most this many pieces (either way round: twice as many)
-ENTRY_SWEEPS = 3  # passes re-picking the entries, each between its neighbours' entries
+ENTRY_SWEEPS = 2  # passes re-picking the entries, each between its neighbours' entries
 
 
 @dataclass(frozen=True)
