@@ -5,8 +5,9 @@
 1. Spot speed under timing ``spot`` measured from the simulated spot (projected onto P, 10 ms
    windows, where the plan holds its level): the largest deviation from v_const in cruise on every
    example contour and a zigzag; the spot error; the same contours under timing ``paper``.
-2. A sheet of a dozen parts 20–60 mm apart, drawn in a shuffled order: laser-on share, auto vs
-   drawn, the job vs its part-by-part baseline (and where the time goes), error while marking.
+2. A sheet of a dozen parts 20–60 mm apart, drawn in a shuffled order (parts of 15–25 and of
+   30–50 mm): laser-on share, auto vs drawn, the job vs its part-by-part baseline (and where the
+   time goes), error while marking; the same over five part sizes and four shuffles.
 3. Compute time against motion time, 12 → 200 contours (medians of ``--repeat``); ordering 200
    contours.
 
@@ -147,21 +148,23 @@ def job_line(label: str, r) -> None:
 
 
 def dozen(robot) -> None:
-    print("\n2. a sheet of 12 parts (30–50 mm) 20–60 mm apart, drawn in a shuffled order")
-    cs = sheet(12, 0.05, (0.02, 0.06), seed=3)
     p = Params.defaults(robot)
-    r = {o: plan_job(cs, p, robot, order=o) for o in ("drawn", "auto")}
-    for o in ("drawn", "auto"):
-        job_line(o, r[o])
-    a, d = r["auto"].summary, r["drawn"].summary
-    pbp = a["part_by_part_duration_s"]
-    alone = pbp - a["duration_s"]
-    print(f"  auto ÷ drawn duration {a['duration_s'] / d['duration_s']:.3f}; auto ÷ its part-by-"
-          f"part baseline {a['duration_s'] / pbp:.3f} ({alone * 1e3:.0f} ms shorter); the job's "
-          f"travel is {a['travel_s'] / a['duration_s'] * 100:.1f} % of its time, the marking "
-          f"itself {a['marking_s']:.3f} s against {a['path_length_m'] / 0.53:.3f} s of contour at "
-          "0.53 m/s")  # fmt: skip
-    print(f"  entry speeds (m/s): {sorted(set(a['entry_speed_m_s'][1:]))}")
+    for size in (0.025, 0.05):
+        print(f"\n2. a sheet of 12 parts ({size * 0.6e3:.0f}–{size * 1e3:.0f} mm) 20–60 mm apart, "
+              "drawn in a shuffled order (seed 3)")  # fmt: skip
+        cs = sheet(12, size, (0.02, 0.06), seed=3)
+        r = {o: plan_job(cs, p, robot, order=o) for o in ("drawn", "auto")}
+        for o in ("drawn", "auto"):
+            job_line(o, r[o])
+        a, d = r["auto"].summary, r["drawn"].summary
+        pbp = a["part_by_part_duration_s"]
+        alone = pbp - a["duration_s"]
+        print(f"  auto ÷ drawn duration {a['duration_s'] / d['duration_s']:.3f}; auto ÷ its part-"
+              f"by-part baseline {a['duration_s'] / pbp:.3f} ({alone * 1e3:.0f} ms shorter); the "
+              f"job's travel is {a['travel_s'] / a['duration_s'] * 100:.1f} % of its time, the "
+              f"marking itself {a['marking_s']:.3f} s against {a['path_length_m'] / 0.53:.3f} s "
+              "of contour at 0.53 m/s")  # fmt: skip
+        print(f"  entry speeds (m/s): {sorted(set(a['entry_speed_m_s'][1:]))}")
     print("  the same sheet with other part sizes and other shuffles (12 parts, 20–60 mm apart;")
     print("  where the travel is a larger share of the job the order counts for more):")
     for size in (0.015, 0.025, 0.035, 0.05, 0.07):
