@@ -117,3 +117,35 @@ def test_a_contour_wider_than_the_field_has_its_own_designs_knots_in_a_job(robot
     s = res.summary
     assert s["v_const_m_s"] == pytest.approx(0.53)
     assert s["duration_s"] < s["part_by_part_duration_s"]
+
+
+# a 64–83 mm pentagon (wider than the field) and a 4 mm square beside its third edge, so that a
+# job in drawn order enters the pentagon far from its drawn start
+PENTAGON_MM = [[993.5, 32.3], [951.7, 35.8], [910.8, -33.1], [975.4, -20.9], [989.7, -21.3]]
+
+
+def pentagon_job() -> list[Contour]:
+    pts = np.array(PENTAGON_MM) / 1e3
+    mid = 0.5 * (pts[2] + pts[3])
+    away = (mid - pts.mean(axis=0)) / np.linalg.norm(mid - pts.mean(axis=0))
+    sq = np.array([[0, 0], [0.004, 0], [0.004, 0.004], [0, 0.004]]) + mid + 0.012 * away
+    return [Contour(sq, closed=True), Contour(pts, closed=True)]
+
+
+def test_a_wide_contour_held_back_gets_the_knots_of_where_the_job_enters_it(robot):
+    """A closed contour's automatic knots depend on where it starts, and so does eq 17's bound
+    at its corners: with the knots from its drawn start the pentagon is marked at 0.501 m/s (a
+    torque reserve of 0.4), with those placed from the job's entry at the process speed; the job
+    takes those when it gets shorter, and the Knots panel's round trip still holds."""
+    cs = pentagon_job()
+    p = Params.defaults(robot, alpha=0.4)
+    field = min(robot.micro.field_half_m)
+    got = plan_job(cs, p, robot, order="drawn")
+    from_start = auto_knots(cs[1], field, spacing_m=p.knot_spacing_m)
+    old = plan_job(cs, p, robot, order="drawn", knots={1: from_start})
+    assert old.levels[1] < 0.51 and got.levels[1] == pytest.approx(0.53)
+    assert got.summary["duration_s"] < 0.97 * old.summary["duration_s"]
+    ks = contour_knots(got, 1)
+    assert len(ks) != len(from_start) or not np.allclose(ks, from_start)
+    again = plan_job(cs, p, robot, order="drawn", knots={1: ks})
+    np.testing.assert_allclose(again.knots_s, got.knots_s, atol=1e-12)

@@ -261,6 +261,9 @@ class _Layout:
     levels2: np.ndarray  # each marked contour's level², in marking order
 
 
+SLOW_SHARE = 1e-3  # a contour marked this share under the process speed is held back
+
+
 class _Job:
     def __init__(self, contours, visits, params: Params, robot: RobotParams, ctl: Control, notes,
                  knots: dict[int, Sequence[float]]):  # fmt: skip
@@ -290,9 +293,10 @@ class _Job:
         except Cancelled:
             return self.result("cancelled", "cancelled before the job was planned")
 
-    def _layout(self) -> _Layout | JobResult:
+    def _layout(self, from_entry: frozenset[int] = frozenset()) -> _Layout | JobResult:
         """P with its transitions, its knots, the split and field check, the path dynamics and
-        each contour's marking level."""
+        each contour's marking level (``from_entry``: wide contours whose own knots are placed
+        from where the job enters them, not from their drawn start)."""
         p, robot = self.p, self.robot
         speed = p.speed_cap_m_s if p.speed_cap_m_s is not None else DEFAULT_SPEED_M_S
         jp = build_job_path(self.contours, self.visits, speed,
@@ -308,7 +312,7 @@ class _Job:
                 ks: Sequence[float] | np.ndarray | None = self.knots.get(v.index)
                 c = self.contours[v.index]
                 if ks is None and _wider_than_field(c, field):
-                    ks = auto_knots(c, field, spacing_m=p.knot_spacing_m)
+                    ks = self._own_knots(c, v, jp, v.index in from_entry)
                 if ks is not None:
                     knots = with_contour_knots(knots, jp, self.contours, self.visits, v.index, ks)
             spline, path, fc = self._split(P, knots)
@@ -335,6 +339,20 @@ class _Job:
         top, levels2 = marking_levels(jp, s_grid, pd.limit_curve(), cap2)
         return _Layout(jp, knots, spline, path, pd, top, levels2)
 
+    def _own_knots(self, c: Contour, v: Visit, jp: JobPath, from_entry: bool) -> np.ndarray:
+        """A wide contour's own design's knots (drawn arc lengths): placed from its drawn start,
+        or from the job's entry point (the design of the contour as the job marks it)."""
+        field, spacing = min(self.robot.micro.field_half_m), self.p.knot_spacing_m
+        if not from_entry:
+            return auto_knots(c, field, spacing_m=spacing)
+        pts = v.path(c)
+        marked = Contour(pts[:-1], closed=True) if c.closed else Contour(pts)
+        local = auto_knots(marked, field, spacing_m=spacing)
+        sp = _span(jp, self.visits, v.index)
+        assert sp is not None
+        a, b, _ = sp
+        return merge_knots(_from_job(c, v, a, b, a + local * (b - a) / marked.length), c.length)
+
     def _planned(self, lay: _Layout) -> PlanResult | JobResult:
         """The time-optimal plan along the layout's path, the marking stretches at their levels."""
         levels2 = lay.levels2
@@ -347,6 +365,27 @@ class _Job:
         if not plan.ok:
             return self.result("infeasible", plan.message, path=lay.jp, plan=plan)
         return plan
+
+    def _better_knots(self, lay: _Layout, plan: PlanResult) -> tuple[_Layout, PlanResult]:
+        """The layout with the wide contours marked under the process speed given their own
+        knots placed from where the job enters them, when the job gets shorter. A closed
+        contour's automatic knots depend on where it starts, and so does eq 17's bound at its
+        features: trimesh's ``calibration_pattern 2.DXF`` marked its 1.2 m outline at 0.498 m/s
+        with the knots from its drawn start, at 0.53 m/s from the job's entry (2.739 → 2.590 s,
+        its part-by-part baseline 2.633 s). One more layout and plan, only for such jobs."""
+        if self.p.speed_cap_m_s is None:
+            return lay, plan
+        field = min(self.robot.micro.field_half_m)
+        low = lay.levels2 < (self.p.speed_cap_m_s * (1.0 - SLOW_SHARE)) ** 2
+        wide = [v.index for j, v in enumerate(self.visits) if low[j] and v.index not in self.knots
+                and _wider_than_field(self.contours[v.index], field)]  # fmt: skip
+        if not wide:
+            return lay, plan
+        trial = self._layout(frozenset(wide))
+        better = None if isinstance(trial, JobResult) else self._planned(trial)
+        if isinstance(trial, JobResult) or not isinstance(better, PlanResult):
+            return lay, plan
+        return (trial, better) if better.duration < plan.duration else (lay, plan)
 
     def _run(self, tm: dict[str, float]) -> JobResult:
         p, robot = self.p, self.robot
@@ -362,6 +401,7 @@ class _Job:
         plan = self._planned(lay)
         if isinstance(plan, JobResult):
             return plan
+        lay, plan = self._better_knots(lay, plan)
         jp, P, spline, path, pd, top = lay.jp, lay.jp.contour, lay.spline, lay.path, lay.pd, lay.top
         knots, levels2 = lay.knots, lay.levels2
         level2 = float(np.max(levels2))
