@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import html
 import threading
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -587,7 +588,15 @@ class DesignerTab:
             self.knots_panel.rebuild()
 
     def _apply(self, job: JobResult[Outcome]) -> None:
-        """Show the newest result (runs on the worker thread, never for a stale result)."""
+        """Show the newest result (runs on the worker thread, never for a stale result); a
+        failure to show it is a notification, not a page left computing forever."""
+        try:
+            self._apply_result(job)
+        except Exception as exc:  # the GUI must survive any failure of showing a result
+            traceback.print_exc()
+            self._show_failure(job.generation, "error", f"the result could not be shown: {exc}")
+
+    def _apply_result(self, job: JobResult[Outcome]) -> None:
         if self._closed:
             return
         if not job.ok or job.value is None:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mmlib.analysis.job import contour_knots, plan_job
-from mmlib.design import Params
+from mmlib.design import Design, Params
 from mmlib.io.job_io import is_job_csv, job_from_bytes, read_job
 from mmlib.stages.contour import Contour
 from mmlib.stages.knots import auto_knots
@@ -149,3 +149,30 @@ def test_a_wide_contour_held_back_gets_the_knots_of_where_the_job_enters_it(robo
     assert len(ks) != len(from_start) or not np.allclose(ks, from_start)
     again = plan_job(cs, p, robot, order="drawn", knots={1: ks})
     np.testing.assert_allclose(again.knots_s, got.knots_s, atol=1e-12)
+
+
+# our own fixture: a 70 × 50 mm plate with four 6 mm holes (each well inside the scan field)
+HOLES_SVG = b"""<svg xmlns="http://www.w3.org/2000/svg" width="80mm" height="60mm" viewBox="0 0 80 60">
+  <circle cx="20" cy="20" r="3" fill="none" stroke="black"/>
+  <circle cx="60" cy="20" r="3" fill="none" stroke="black"/>
+  <circle cx="20" cy="45" r="3" fill="none" stroke="black"/>
+  <circle cx="60" cy="45" r="3" fill="none" stroke="black"/>
+  <rect x="5" y="5" width="70" height="50" fill="none" stroke="black"/>
+</svg>"""
+
+
+@pytest.mark.parametrize("order", ["auto", "drawn"])
+def test_a_contour_the_job_gives_no_knots_of_its_own_has_none_to_edit(order, robot):
+    """The job's knots may leave a small closed contour none of its own (the scanner covers it
+    whole); a one-contour design cannot hold that (a closed contour needs three distinct knots),
+    and the designer failed on it (trimesh's tray drawing: 17 such holes). contour_knots says
+    None there, and every knot list it gives is one a design holds."""
+    cs, _, _ = job_from_bytes(HOLES_SVG, "holes.svg", robot=robot)
+    p = Params.defaults(robot)
+    res = plan_job(cs, p, robot, order=order)
+    got = [contour_knots(res, i) for i in range(len(cs))]
+    holes = [i for i, c in enumerate(cs) if c.length < 0.02]
+    assert len(holes) == 4 and all(got[i] is None for i in holes)
+    for i, ks in enumerate(got):
+        if ks is not None:
+            Design(cs[i], p, knots_s=tuple(ks))  # raises if a design cannot hold them

@@ -164,6 +164,7 @@ class KnotsPanel(Panel):
     def _on_add(self, _e: Any) -> None:
         ks = self.knots()
         if ks is None:
+            self._own_knots()
             return
         i = min(max(self.selected(), 0), len(ks) - 2)  # add after the selected knot
         a, b = ks[i], ks[i + 1]
@@ -175,6 +176,20 @@ class KnotsPanel(Panel):
             )
         self.tab.set_state(self.tab.state.replace(knots_s=mk.insert_knot(ks, 0.5 * (a + b))))
         self._rebuild_later(select=i + 1)
+
+    def _own_knots(self) -> None:
+        """A job's contour the job gives no knots of its own (the scanner covers it whole):
+        Add knot gives it its own design's automatic knots to edit."""
+        tab = self.tab
+        if tab.job is None:
+            return
+        st = tab.state
+        field = st.params.robot(tab.robot).micro.field_half_m
+        ks = mk.auto_knots(st.contour, field, spacing_m=st.params.knot_spacing_m)
+        tab.set_state(st.replace(knots_s=tuple(float(k) for k in ks)))
+        self._rebuild_later(select=1)
+        tab.notify("Knots", f"contour {tab.job.selected} had no knots of its own in the job; it "
+                   f"now has its design's {len(ks)} automatic knots to edit")  # fmt: skip
 
     def _on_remove(self, _e: Any) -> None:
         ks = self.knots()
@@ -272,12 +287,20 @@ class KnotsPanel(Panel):
     def _rebuild_gui(self, select: int | None = None) -> bool:
         """The knot dropdown and the input of the selected knot; True when knots are shown."""
         tab = self.tab
-        ks = self.knots() if self._show_mode() else None
+        editable = self._show_mode()
+        ks = self.knots() if editable else None
         if ks is None:
             with self._nodes_lock, tab.client.atomic():
                 for h in self._all_nodes():
                     self._put(h, visible=False)
                 self.knot_dots, self.knot_handles, self._knot_of = [], [], {}
+            if editable and tab.job is not None:
+                self.knot_note.content = (
+                    "No knots to edit on this contour: the job places them (a small contour may "
+                    "get none, the scanner covering it whole). **Add knot** gives it its own "
+                    "design's automatic knots to edit."
+                )
+                self.knot_note.visible = True
             return False
         n = len(ks)
         with tab.sync():

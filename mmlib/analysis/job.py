@@ -555,7 +555,10 @@ def with_contour_knots(knots_P, jp: JobPath, contours, visits, i: int, ks) -> np
 
 def contour_knots(res: JobResult, i: int) -> np.ndarray | None:
     """The knots the job used along contour i, as arc lengths along the drawn contour (ends
-    included, as a one-contour design has them); None when the job has none for it."""
+    included, as a one-contour design has them); None when the job has none for it that a
+    design can hold: a closed contour needs three distinct knots, and the job may give a small
+    one fewer (the scanner covers it whole; trimesh's tray drawing has 17 such holes, and the
+    designer failed on the first)."""
     if res.path is None or res.knots_s is None or not 0 <= i < len(res.contours):
         return None
     sp = _span(res.path, res.visits, i)
@@ -564,7 +567,8 @@ def contour_knots(res: JobResult, i: int) -> np.ndarray | None:
     a, b, v = sp
     c = res.contours[i]
     k = res.knots_s[(res.knots_s > a + MIN_GAP_M) & (res.knots_s < b - MIN_GAP_M)]
-    return merge_knots(_from_job(c, v, a, b, k), c.length)
+    ks = merge_knots(_from_job(c, v, a, b, k), c.length)
+    return None if c.closed and len(ks) < 4 else ks
 
 
 def _off_flights(knots: np.ndarray, jp: JobPath) -> np.ndarray:

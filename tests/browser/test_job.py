@@ -299,3 +299,30 @@ def test_a_reload_brings_the_job_back(job_page, server):
     shown = tab2.shown_job()
     assert shown is not None and len(shown.summary["order"]) == len(job.contours)
     assert job_figures(job_page)["nContours"] == str(len(job.contours))
+
+
+def test_a_contour_the_job_leaves_without_knots_is_shown_and_add_knot_gives_it_some(
+    job_page, server
+):
+    """trimesh's tray drawing left the designer computing forever: the job gave its first
+    contour, a small hole, no knots of its own, and taking them into the Knots panel failed
+    (a closed contour needs three distinct knots). Now the job is shown, the panel says why it
+    has no knots to edit, and Add knot gives the hole its own design's knots (replanned)."""
+    from tests.test_job_knots import HOLES_SVG
+
+    tab = only_tab(server)
+    before = status(job_page)
+    upload(job_page, "holes.svg", HOLES_SVG)
+    st = wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    assert st["status"] in ("ok", "tolerance"), st
+    wait_until(lambda: tab.job is not None and len(tab.job.contours) == 5, 30, "the job")
+    assert tab.job.selected == 0 and tab.state.contour.length < 0.02  # a hole
+    assert tab.state.knots_s is None
+    note = tab.knots_panel.knot_note
+    wait_until(lambda: note.visible and "No knots to edit" in note.content, 30, "the note")
+    before = status(job_page)
+    job_page.get_by_role("button", name="Add knot").click()
+    wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    idle(tab)
+    assert 0 in tab.job.knots_by_contour() and tab.state.knots_s is not None
+    assert len(tab.state.knots_s) >= 4 and not note.visible
