@@ -434,11 +434,10 @@ class SceneView:
         with self.client.atomic():
             self._clear_job("/design/job/n")
             self._clear_job("/design/job/travel")
-            for k, v in enumerate(jr.visits):
+            for k, v in enumerate(jr.visits):  # "2: #3": contour 3 (its id), marked second
                 x, y = v.path(jr.contours[v.index])[0]
-                self._add_job_node(
-                    sc.add_label(f"/design/job/n{k}", f"{k + 1}", position=(x, y, 0.01))
-                )
+                text = f"{k + 1}: #{v.index}"
+                self._add_job_node(sc.add_label(f"/design/job/n{k}", text, position=(x, y, 0.01)))
             dashes = [self._dashed(jp.contour, a, b) for a, b, on in
                       zip(jp.starts, jp.ends, jp.on, strict=True) if not on]  # fmt: skip
             if dashes:

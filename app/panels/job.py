@@ -139,8 +139,9 @@ class JobPanel(Panel):
                 self.figures.content = job_html(None)
                 return
             self.info.content = (
-                f"A job of **{len(job.contours)} contours**: numbered in the 3D view in the order "
-                "they are marked, the laser-off travel dashed."
+                f"A job of **{len(job.contours)} contours**: labelled in the 3D view with their "
+                "place in the order and their number (`2: #3`: contour 3, marked second), the "
+                "laser-off travel dashed."
             )
             opts = tuple(contour_option(i) for i in range(len(job.contours)))
             if tuple(self.contour.options) != opts:
