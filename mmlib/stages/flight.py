@@ -64,9 +64,8 @@ def fastest_times(
     """Estimates of the time-optimal flights (s) from p0 at w0 to p1 at w1, |a| ≤ ``accel``:
     the move along the chord and across it, each bang-bang, the acceleration split between
     the two so that both take the same time (bisection on the split). Exact for a straight
-    flight; within about 10 % of the planned transitions of a sheet of parts (the least-effort
-    time overstates them by 20–50 %, more where the flight turns). The order's choice of
-    entries uses it."""
+    flight; against the 22 planned transitions of a sheet of parts −4 to +24 %, median +3 %
+    (the least-effort time: +11 to +51 %). The order's choice of entries uses it."""
     p0, w0, p1, w1 = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (p0, w0, p1, w1)))
     d = p1 - p0
     L = np.hypot(d[..., 0], d[..., 1])
