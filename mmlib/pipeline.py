@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from mmlib.control import Cancel, Cancelled, Control, Progress
-from mmlib.design import PARAMS, Design, SplitMethod, Timing
+from mmlib.design import PARAMS, Design, Params, SplitMethod, Timing
 from mmlib.model.field_correction import FieldCorrection
 from mmlib.model.params import RobotParams
 from mmlib.model.scanner import ScannerModel, ScannerPlant, nominal_servos
@@ -51,8 +51,14 @@ def _spline_split(design: Design, robot: RobotParams) -> tuple[Spline, np.ndarra
     p, contour = design.params, design.contour
     knots = design.knots
     if knots is None:
-        knots = auto_knots(contour, min(robot.micro.field_half_m), spacing_m=p.knot_spacing_m)
+        knots = automatic_knots(contour, p, robot)
     return split_contour(contour, knots, p.end.condition()), knots
+
+
+def automatic_knots(contour: Contour, params: Params, robot: RobotParams) -> np.ndarray:
+    """A contour's automatic knots under a design's parameters: the knot spacing of ``params``,
+    the scan field of ``robot`` (the design's robot, its overrides applied)."""
+    return auto_knots(contour, min(robot.micro.field_half_m), spacing_m=params.knot_spacing_m)
 
 
 def _optimized_split(design: Design, robot: RobotParams) -> tuple[Spline, np.ndarray]:
@@ -392,6 +398,7 @@ __all__ = [
     "SPLITS",
     "Contour",
     "PipelineResult",
+    "automatic_knots",
     "baseline_design",
     "make_split",
     "run",

@@ -10,8 +10,8 @@ import pytest
 from mmlib.model.dynamics import mass_matrix, tip_accel_limit
 from mmlib.model.kinematics import ik, jacobian
 from mmlib.model.params import MacroParams
-from mmlib.stages.flight import fastest_times, flight_times
-from mmlib.stages.job_path import RUN_UP_M, flight_time, transition
+from mmlib.stages.flight import fastest_times, flight_time, flight_times
+from mmlib.stages.job_path import RUN_UP_M, transition
 
 X, Y = np.array([1.0, 0.0]), np.array([0.0, 1.0])
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from mmlib.pipeline import automatic_knots
 from mmlib.stages import knots as mk
 
 from ..numbers import NumberField
@@ -184,8 +185,7 @@ class KnotsPanel(Panel):
         if tab.job is None:
             return
         st = tab.state
-        field = st.params.robot(tab.robot).micro.field_half_m
-        ks = mk.auto_knots(st.contour, field, spacing_m=st.params.knot_spacing_m)
+        ks = automatic_knots(st.contour, st.params, st.params.robot(tab.robot))
         tab.set_state(st.replace(knots_s=tuple(float(k) for k in ks)))
         self._rebuild_later(select=1)
         tab.notify("Knots", f"contour {tab.job.selected} had no knots of its own in the job; it "

@@ -31,12 +31,12 @@ from mmlib.control import Cancel, Cancelled, Control, Progress
 from mmlib.design import Design, Params, Planner, Timing
 from mmlib.model.dynamics import tip_accel_limit
 from mmlib.model.params import RobotParams
-from mmlib.pipeline import make_split
+from mmlib.pipeline import automatic_knots, make_split
 from mmlib.stages.contour import Contour
 from mmlib.stages.flight import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S
 from mmlib.stages.job_order import Order, Visit, order_job, travel_length
 from mmlib.stages.job_path import JobPath, build_job_path
-from mmlib.stages.knots import MIN_GAP_M, auto_knots, merge_knots
+from mmlib.stages.knots import MIN_GAP_M, merge_knots
 from mmlib.stages.micro import Trajectory, plan_trajectory, spot_trajectory
 from mmlib.stages.planner import PathDynamics, PlanResult, path_dynamics
 from mmlib.stages.planner_optimal import plan_optimal
@@ -56,6 +56,11 @@ MIN_CONTOUR_M = 1e-3  # shorter than this is a dot, not a contour to mark
 DUPLICATE_TOL_M = 1e-6
 FIELD_REFINE_ROUNDS = 4  # rounds of knots added where the micro would leave its field
 MAX_JOB_DURATION_S = 300.0  # 3 M micro periods: beyond this the arrays outgrow a shared machine
+
+
+def _switch_speed(params: Params) -> float:
+    """The spot's speed at the laser switches: the process speed, or a default without one."""
+    return params.speed_cap_m_s if params.speed_cap_m_s is not None else DEFAULT_SPEED_M_S
 
 
 def _drawing_accel(contours: list[Contour], robot: RobotParams) -> float:
@@ -238,8 +243,7 @@ def plan_job(
                      f"{x[1] * 1e3:.1f}) mm: both are marked, the crossing twice")  # fmt: skip
     ta = time.perf_counter()
     sub = [contours[k] for k in keep]
-    speed = params.speed_cap_m_s if params.speed_cap_m_s is not None else DEFAULT_SPEED_M_S
-    got = order_job(sub, order, speed, _drawing_accel(sub, rb))
+    got = order_job(sub, order, _switch_speed(params), _drawing_accel(sub, rb))
     visits = [Visit(keep[v.index], v.entry_s, v.reverse) for v in got]
     tm["order"] = (time.perf_counter() - ta) * 1e3
     res = _Job(contours, visits, params, rb, ctl, tuple(notes), dict(knots or {})).run(tm)
@@ -293,21 +297,23 @@ class _Job:
         except Cancelled:
             return self.result("cancelled", "cancelled before the job was planned")
 
-    def _layout(self, from_entry: frozenset[int] = frozenset()) -> _Layout | JobResult:
-        """P with its transitions, its knots, the split and field check, the path dynamics and
-        each contour's marking level (``from_entry``: wide contours whose own knots are placed
-        from where the job enters them, not from their drawn start)."""
-        p, robot = self.p, self.robot
-        speed = p.speed_cap_m_s if p.speed_cap_m_s is not None else DEFAULT_SPEED_M_S
-        jp = build_job_path(self.contours, self.visits, speed,
+    def _path(self) -> JobPath | JobResult:
+        """P: the contours in order with their transitions, checked for the arm's reach."""
+        robot = self.robot
+        jp = build_job_path(self.contours, self.visits, _switch_speed(self.p),
                             lambda q, u: tip_accel_limit(q, u, robot.macro))  # fmt: skip
         far = _path_reach_problem(jp, robot)
-        if far:
-            return self.result("unreachable", far, path=jp)
+        return self.result("unreachable", far, path=jp) if far else jp
+
+    def _layout(self, jp: JobPath, from_entry: frozenset[int] = frozenset()) -> _Layout | JobResult:
+        """P's knots, the split and field check, the path dynamics and each contour's marking
+        level (``from_entry``: wide contours whose own knots are placed from where the job
+        enters them, not from their drawn start)."""
+        p, robot = self.p, self.robot
         P = jp.contour
         field = min(robot.micro.field_half_m)
         try:
-            knots = _off_flights(auto_knots(P, field, spacing_m=p.knot_spacing_m), jp)
+            knots = _off_flights(automatic_knots(P, p, robot), jp)
             for v in self.visits:  # knots set by hand, or those of a contour's own design
                 ks: Sequence[float] | np.ndarray | None = self.knots.get(v.index)
                 c = self.contours[v.index]
@@ -342,12 +348,11 @@ class _Job:
     def _own_knots(self, c: Contour, v: Visit, jp: JobPath, from_entry: bool) -> np.ndarray:
         """A wide contour's own design's knots (drawn arc lengths): placed from its drawn start,
         or from the job's entry point (the design of the contour as the job marks it)."""
-        field, spacing = min(self.robot.micro.field_half_m), self.p.knot_spacing_m
         if not from_entry:
-            return auto_knots(c, field, spacing_m=spacing)
+            return automatic_knots(c, self.p, self.robot)
         pts = v.path(c)
         marked = Contour(pts[:-1], closed=True) if c.closed else Contour(pts)
-        local = auto_knots(marked, field, spacing_m=spacing)
+        local = automatic_knots(marked, self.p, self.robot)
         sp = _span(jp, self.visits, v.index)
         assert sp is not None
         a, b, _ = sp
@@ -381,7 +386,7 @@ class _Job:
                 and _wider_than_field(self.contours[v.index], field)]  # fmt: skip
         if not wide:
             return lay, plan
-        trial = self._layout(frozenset(wide))
+        trial = self._layout(lay.jp, frozenset(wide))
         better = None if isinstance(trial, JobResult) else self._planned(trial)
         if isinstance(trial, JobResult) or not isinstance(better, PlanResult):
             return lay, plan
@@ -390,7 +395,8 @@ class _Job:
     def _run(self, tm: dict[str, float]) -> JobResult:
         p, robot = self.p, self.robot
         t1 = time.perf_counter()
-        lay = self._layout()
+        jp = self._path()
+        lay = jp if isinstance(jp, JobResult) else self._layout(jp)
         if isinstance(lay, JobResult):
             return lay
         tm["split"] = (time.perf_counter() - t1) * 1e3
@@ -576,13 +582,12 @@ def _off_flights(knots: np.ndarray, jp: JobPath) -> np.ndarray:
     the flight's points, and the spline between the contours' knots flies smoother, the scanner
     taking up the rest (the field check puts knots back where the micro would leave its field;
     a flight that turns back is then mostly the scanner's: 17 ms where the arm alone needs
-    2v/a = 22 ms). (Measured over eleven drawings: the
-    automatic order's jobs took 0.8 % less time in all.)"""
+    2v/a = 22 ms). (Measured over eleven drawings: the automatic order's jobs took 0.8 % less
+    time in all.)"""
     k = np.asarray(knots, dtype=float)
-    off = np.flatnonzero(~jp.on)
     i = np.clip(np.searchsorted(jp.ends, k, side="left"), 0, len(jp.ends) - 1)
     inside = ~jp.on[i] & (k > jp.starts[i] + MIN_GAP_M) & (k < jp.ends[i] - MIN_GAP_M)
-    return k[~inside] if len(off) else k
+    return k[~inside]
 
 
 def _refined(knots: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:

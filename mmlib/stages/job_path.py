@@ -17,12 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mmlib.stages.contour import Contour
-from mmlib.stages.flight import (
-    DEFAULT_ACCEL_M_S2,
-    DEFAULT_SPEED_M_S,
-    flight_time,
-    flight_times,
-)
+from mmlib.stages.flight import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S, flight_time, flight_times
 from mmlib.stages.job_order import Visit
 
 RUN_UP_M = 2e-3  # the straight lead-in / lead-out of a transition (the tangent kept across)
@@ -149,11 +144,4 @@ def build_job_path(
     return JobPath(path, arr[0] * scale, arr[1] * scale, np.asarray(ids), np.asarray(on))
 
 
-__all__ = [
-    "DEFAULT_SPEED_M_S",
-    "RUN_UP_M",
-    "JobPath",
-    "build_job_path",
-    "flight_time",
-    "transition",
-]
+__all__ = ["RUN_UP_M", "JobPath", "build_job_path", "transition"]

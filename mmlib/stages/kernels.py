@@ -545,14 +545,7 @@ def hermite_eval(x, y, m, s, lo, hi):
     val, d1, d2 = np.empty(n), np.empty(n), np.empty(n)
     for r in range(n):
         v = min(max(s[r], x[0]), x[p - 1])
-        a, b = 0, p  # searchsorted(x, v, side="right") − 1, kept in 0 … p − 2
-        while a < b:
-            mid = (a + b) // 2
-            if x[mid] > v:
-                b = mid
-            else:
-                a = mid + 1
-        i = min(max(a - 1, 0), p - 2)
+        i = min(max(right_of(x, v, 0, p) - 1, 0), p - 2)  # searchsorted side right − 1
         h = x[i + 1] - x[i]
         u = (v - x[i]) / h
         y0, y1 = y[i], y[i + 1]
