@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -15,6 +16,11 @@ from mmlib.pipeline import run  # noqa: E402
 from mmlib.stages.contour import Contour  # noqa: E402
 
 REF_CONTOUR = ROOT / "assets" / "contours" / "paper_fig2.csv"
+
+# no per-example time limit: speed is measured in benchmarks, not in tests (on the shared CI
+# machine one example of test_dynamics_are_lagrangian took 521 ms once, 0.9 ms when replayed)
+settings.register_profile("mmlib", deadline=None)
+settings.load_profile("mmlib")
 
 
 @pytest.fixture(scope="session")
