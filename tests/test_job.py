@@ -82,7 +82,10 @@ def test_job_summary_accounts_for_the_time(jobs):
 def test_flying_start_and_spot_speed_measured_while_marking(jobs):
     _, r = jobs
     a = r["auto"]
-    assert a.summary["entry_speed_m_s"][1:] == pytest.approx([V] * 11, rel=1e-3)
+    # skywriting from the first contour to the last: the laser never switches at rest (the
+    # job used to start on its first contour at rest, the laser on, and stop on its last)
+    assert a.summary["entry_speed_m_s"] == pytest.approx([V] * 12, rel=1e-3)
+    assert a.summary["exit_speed_m_s"] == pytest.approx([V] * 12, rel=1e-3)
     # measured from the simulated spot (projected onto the job's path) over 10 ms windows
     s_sim, _ = a.path.contour.project(a.sim.spot[::10])
     t = a.sim.t[::10]
@@ -90,9 +93,29 @@ def test_flying_start_and_spot_speed_measured_while_marking(jobs):
     v = np.diff(s_sim[::10]) / np.diff(t[::10])
     both = on[::10][1:] & on[::10][:-1]
     assert np.median(np.abs(v[both] / V - 1)) < 0.005
-    assert np.mean(np.abs(v[both] / V - 1) < 0.01) > 0.9  # ramps only at the job's ends
+    assert np.mean(np.abs(v[both] / V - 1) < 0.01) > 0.97  # no ramps while marking
     # the transitions run faster than the process speed: only the torques bound them
     assert np.max(a.traj.spot_speed[a.traj.laser_on == 0]) > 1.5 * V
+
+
+def test_the_job_starts_on_a_run_up_and_stops_on_a_run_out(jobs):
+    """The arm starts and stops at rest off the drawing, on straight stretches along the first
+    contour's entry tangent and the last one's exit tangent, the laser off."""
+    cs, r = jobs
+    a = r["auto"]
+    jp, tr = a.path, a.traj
+    assert not jp.on[0] and not jp.on[-1] and jp.on[1] and jp.on[-2]
+    assert jp.ids[0] == -1 and jp.ids[-1] == -1
+    first, last = (a.visits[k].path(cs[a.visits[k].index]) for k in (0, -1))
+    for s0, s1, p, q in ((jp.starts[0], jp.ends[0], first[0], first[1]),
+                         (jp.starts[-1], jp.ends[-1], last[-2], last[-1])):  # fmt: skip
+        ends = jp.contour.at(np.array([s0, 0.5 * (s0 + s1), s1]))
+        u = (q - p) / np.linalg.norm(q - p)  # the contour's tangent, continued straight
+        np.testing.assert_allclose(np.cross(ends - q if s0 > 0 else ends - p, u), 0, atol=1e-9)
+        assert 2e-3 <= s1 - s0 < 2e-2
+    assert tr.spot_speed[0] == 0 and tr.spot_speed[-1] == 0
+    assert tr.laser_on[0] == 0 and tr.laser_on[-1] == 0
+    assert a.summary["marking_s"] == pytest.approx(a.summary["path_length_m"] / V, rel=2e-3)
 
 
 def test_inner_contours_first(robot):

@@ -67,7 +67,7 @@ def test_the_four_shapes_in_the_automatic_order_fly_without_stopping(robot):
     drawn = plan_job(cs, p, robot, order="drawn")
     assert auto.levels == pytest.approx([0.53] * 4)
     jp, tr = auto.path, auto.traj
-    for k in np.flatnonzero(~jp.on):
+    for k in np.flatnonzero(~jp.on)[1:-1]:  # the transitions (not the run-up and run-out)
         flight = (tr.s >= jp.starts[k]) & (tr.s <= jp.ends[k])
         assert np.min(tr.spot_speed[flight]) > 0.53 * 0.99
     a = auto.summary["duration_s"]

@@ -199,13 +199,23 @@ def _path_reach_problem(jp: JobPath, robot: RobotParams) -> str:
         f"{p[k, 1] * 1e3:.1f}) mm (radius {r[k] * 1e3:.1f} mm): move the drawing"  # fmt: skip
 
 
+def _blamed(jp: JobPath, a: float, b: float) -> float:
+    """Where along [a, b] of P to name a problem: on the first contour the span meets (a span
+    that begins on a run-up or transition is the contour's: it is the marking that needs the
+    micro), else at a."""
+    hit = np.flatnonzero(jp.on & (jp.starts < b) & (jp.ends > a))
+    return max(a, float(jp.starts[hit[0]]) + 1e-6) if len(hit) else a  # 1 µm in: on the contour
+
+
 def _piece_name(jp: JobPath, s: float, verb: str) -> str:
     k = int(jp.piece(np.array([s]))[0])
     if jp.on[k]:
         return f"contour {int(jp.ids[k])} {verb}"
-    before = int(jp.ids[k - 1]) if k > 0 else -1
-    after = int(jp.ids[k + 1]) if k + 1 < len(jp.ids) else -1
-    return f"the transition from contour {before} to contour {after} {verb}"
+    if k == 0:
+        return f"the run-up to contour {int(jp.ids[1])} {verb}"
+    if k + 1 == len(jp.ids):
+        return f"the run-out after contour {int(jp.ids[k - 1])} {verb}"
+    return f"the transition from contour {int(jp.ids[k - 1])} to contour {int(jp.ids[k + 1])} {verb}"
 
 
 # --- the chain -----------------------------------------------------------------------------------
@@ -331,6 +341,7 @@ class _Job:
             return self.result("invalid", f"the job's path cannot be split: {e}", path=jp)
         if fc is not None and not fc.ok:
             a, b = fc.intervals()[0]
+            a = _blamed(jp, a, b)
             x, y = P.at(np.array([a]))[0] * 1e3
             return self.result("field", f"{_piece_name(jp, a, 'takes')} the micro out of its "
                                f"field at ({x:.1f}, {y:.1f}) mm (max offset "
@@ -709,7 +720,9 @@ def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str,
         s.update(res.slowdown.report(res.v_const, res.path.contour.at if res.path else None))
     if res.path is not None and plan is not None and plan.ok and traj is not None:
         starts = res.path.starts[res.path.on]
+        ends = res.path.ends[res.path.on]
         s["entry_speed_m_s"] = [_r(float(v), 4) for v in np.interp(starts, traj.s, traj.spot_speed)]
+        s["exit_speed_m_s"] = [_r(float(v), 4) for v in np.interp(ends, traj.s, traj.spot_speed)]
     return s
 
 

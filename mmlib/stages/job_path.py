@@ -4,8 +4,12 @@ Each transition leaves a contour along its exit tangent (a straight lead-out), r
 the least-effort move to the next contour's lead-in (a cubic Hermite curve, :func:`transition`)
 and enters it along its entry tangent, so P is C1
 across every laser switch (skywriting: the spot is on the contour, at speed, when the laser
-switches on, and still at it when it switches off). The pieces table says which arc-length span
-of P is which contour (laser on) or which transition (laser off).
+switches on, and still at it when it switches off). The job's first contour is entered the
+same way: the arm starts at rest on a straight run-up along its entry tangent, long enough to
+bring the spot to speed before the laser switches on, and the last contour is left on a
+straight run-out where the arm stops with the laser off. The pieces table says which
+arc-length span of P is which contour (laser on) or which stretch with the laser off (a
+run-up, a transition, a run-out).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from mmlib.stages.flight import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S, flight_ti
 from mmlib.stages.job_order import Visit
 
 RUN_UP_M = 2e-3  # the straight lead-in / lead-out of a transition (the tangent kept across)
+RUN_UP_MARGIN = 2.0  # the job's run-up and run-out: this × the distance to reach speed at rest
 TRANSITION_STEP_M = 2e-3  # a transition's curve sampled at about this spacing (laser off)
 
 
@@ -95,6 +100,14 @@ def _flown(
 Accel = Callable[[np.ndarray, np.ndarray], float]  # the arm's acceleration at a point, along u
 
 
+def run_up_length(speed_m_s: float, accel_m_s2: float) -> float:
+    """The straight run-up before the job's first contour (and run-out after its last): twice
+    the v²/2a the arm's tip needs to reach the switch speed from rest, so that the torques'
+    velocity terms, which the estimate leaves out, still let the spot meet the contour at speed
+    (skywriting: the laser never switches on at rest); at least the transitions' lead."""
+    return max(RUN_UP_M, RUN_UP_MARGIN * speed_m_s**2 / (2.0 * accel_m_s2))
+
+
 def _accel(accel: Accel | None, a: np.ndarray, b: np.ndarray) -> float:
     """The arm's acceleration for the flight from a to b: at its middle, along it."""
     if accel is None or float(np.linalg.norm(b - a)) <= 1e-9:
@@ -113,7 +126,14 @@ def build_job_path(
     where it leaves and meets a contour; ``accel(p, u)``: the arm's acceleration at p along u
     (m/s²; default a constant), which shapes each transition (:func:`transition`)."""
     paths = [v.path(contours[v.index]) for v in visits]
-    pieces: list[tuple[np.ndarray, int, bool]] = [(paths[0], visits[0].index, True)]
+    b0, t0 = paths[0][0], _entry_tangent(paths[0])
+    a1, t1 = paths[-1][-1], _exit_tangent(paths[-1])
+    d0 = run_up_length(speed_m_s, _accel(accel, b0 - 1e-3 * t0, b0))
+    d1 = run_up_length(speed_m_s, _accel(accel, a1, a1 + 1e-3 * t1))
+    pieces: list[tuple[np.ndarray, int, bool]] = [
+        (np.vstack([b0 - d0 * t0, b0]), -1, False),  # the run-up: from rest to the first entry
+        (paths[0], visits[0].index, True),
+    ]
     if len(paths) > 1:  # every flight's time at once (the bisection vectorised)
         ta = np.array([_exit_tangent(q) for q in paths[:-1]])
         tb = np.array([_entry_tangent(q) for q in paths[1:]])
@@ -124,6 +144,7 @@ def build_job_path(
         for n, v in enumerate(visits[1:]):
             tr = _flown(p0[n], ta[n], p1[n], tb[n], b[n], speed_m_s * float(T[n]))
             pieces += [(tr, -1, False), (paths[n + 1], v.index, True)]
+    pieces.append((np.vstack([a1 + d1 * t1]), -1, False))  # the run-out: the arm stops
     chain = [pieces[0][0]]
     starts, ends, ids, on = [], [], [], []
     s = 0.0
@@ -144,4 +165,4 @@ def build_job_path(
     return JobPath(path, arr[0] * scale, arr[1] * scale, np.asarray(ids), np.asarray(on))
 
 
-__all__ = ["RUN_UP_M", "JobPath", "build_job_path", "transition"]
+__all__ = ["RUN_UP_M", "JobPath", "build_job_path", "run_up_length", "transition"]
