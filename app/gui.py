@@ -345,8 +345,10 @@ class DesignerTab:
         return knots
 
     def load_job(self, contours: list[Any], state: Design) -> None:
-        order = self.job.order if self.job is not None else self.job_panel.order.value
-        self._set_job(JobSpec(tuple(contours), str(order), 0))
+        old = self.job
+        order = old.order if old is not None else self.job_panel.order.value
+        entries = old.entries if old is not None else self.job_panel.entries.value
+        self._set_job(JobSpec(tuple(contours), str(order), 0, entries=str(entries)))
         self.state = state.replace(contour=contours[0], knots_s=None)
         self.scene.show_contour(contours[0])  # (the last job's numbers and travel go)
         self.scene.show_job_contours(contours, 0)
@@ -354,11 +356,12 @@ class DesignerTab:
         self.set_state(self.state)
         self.knots_panel.design_changed()
 
-    def set_job_order(self, order: str) -> None:
+    def set_job(self, **changes: str) -> None:
+        """The job in force with its ``order`` or ``entries`` changed, planned again."""
         with self._lock:
-            if self.job is None or self.job.order == order:
+            if self.job is None or self.job.replace(**changes) == self.job:
                 return
-            self.job = JobSpec(self.job.contours, order, self.job.selected, self.job.knots)
+            self.job = self.job.replace(**changes)
         self.set_state(self.state)
 
     def select_contour(self, i: int) -> None:
@@ -371,7 +374,7 @@ class DesignerTab:
             ks: Any = job.knots_by_contour().get(i)
             shown = self._shown.job if self._shown is not None else None
             auto = contour_knots(shown, i) if shown is not None else None
-            self.job = JobSpec(job.contours, job.order, i, job.knots)
+            self.job = job.replace(selected=i)
             self._adopted = None if ks is not None else auto
             knots = np.asarray(ks) if ks is not None else auto
             self.state = self.state.replace(contour=job.contours[i], knots_s=knots)
@@ -506,6 +509,7 @@ class DesignerTab:
                 req.robot,
                 order=job.order,
                 knots=job.knots_by_contour(),
+                entries=job.entries,
                 progress=progress,
             )
             return Outcome(None, req.state_gen, jr, job, req.state.params)

@@ -107,8 +107,8 @@ class Tab(Protocol):
         the first contour: the one the Knots panel edits)."""
         ...
 
-    def set_job_order(self, order: str) -> None:
-        """Plan the job in force in ``order`` (auto or drawn)."""
+    def set_job(self, **changes: str) -> None:
+        """Plan the job in force with its ``order`` or ``entries`` (auto or drawn) changed."""
         ...
 
     def select_contour(self, i: int) -> None:

@@ -88,7 +88,8 @@ class ExportPanel(Panel):
             raise design_file.DesignFileError(f"{f.name}: {e}") from None
         tab.design_loaded(st, job=job)
         if job is not None:
-            said = f"a job of {len(job.contours)} contours, order {job.order}"
+            said = (f"a job of {len(job.contours)} contours, order {job.order}, entries "
+                    f"{job.entries}")  # fmt: skip
         else:
             said = f"{st.contour.name}: {len(st.knots_s or ())} knots"
         tab.notify(f"Loaded {f.name}", said)

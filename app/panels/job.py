@@ -8,7 +8,7 @@ import html
 from typing import Any
 
 from mmlib.analysis.job import slower_contours
-from mmlib.stages.job_order import JobSpec, Order
+from mmlib.stages.job_order import Entries, JobSpec, Order
 
 from .base import Panel, Tab, table_rows
 
@@ -33,6 +33,7 @@ def job_html(s: dict | None, n_contours: int = 0) -> str:
     dur, pbp = s.get("duration_s"), s.get("part_by_part_duration_s")
     rows = [
         ("order", " → ".join(str(i) for i in s.get("order") or []) + f" ({s.get('job_order')})"),
+        ("entries", f("entries")),
         ("job time", "—" if dur is None else f"{dur:.3f} s"),
         ("laser on", "—" if share is None else f"{share * 100:.1f} %"),
         ("part by part", "—" if pbp is None else f"{pbp:.3f} s"),
@@ -44,7 +45,7 @@ def job_html(s: dict | None, n_contours: int = 0) -> str:
     )
     return (
         f'<div id="mm-job" data-n-contours="{s.get("n_contours")}" data-order="{f("job_order")}" '
-        f'data-sequence="{",".join(str(i) for i in s.get("order") or [])}" '
+        f'data-entries="{f("entries")}" data-sequence="{",".join(str(i) for i in s.get("order") or [])}" '
         f'data-duration-s="{f("duration_s")}" data-laser-on="{f("laser_on_fraction")}" '
         f'data-part-by-part-s="{f("part_by_part_duration_s")}" '
         f'data-max-err-mm="{f("max_err_mm")}" data-status="{html.escape(f("status"))}" '
@@ -110,6 +111,14 @@ class JobPanel(Panel):
             hint="auto: short travel, every contour inside another marked before it; drawn: "
             "the drawing's order (mmlib job --order)",
         )
+        self.entries = gui.add_dropdown(
+            "Entries",
+            tuple(e.value for e in Entries),
+            initial_value=Entries.AUTO.value,
+            hint="auto: each contour entered where, and which way round, the flights in and out "
+            "take least time; drawn: from its drawn start, the drawn way round (mmlib job "
+            "--entries)",
+        )
         self.contour = gui.add_dropdown(
             "Contour for knots",
             (contour_option(0),),
@@ -118,11 +127,15 @@ class JobPanel(Panel):
         )
         self.figures = gui.add_html(job_html(None))
         self.order.on_update(tab.guard(lambda _e: self._on_order()))
+        self.entries.on_update(tab.guard(lambda _e: self._on_entries()))
         self.contour.on_update(tab.guard(lambda _e: self._on_contour()))
         self.job_changed(None)
 
     def _on_order(self) -> None:
-        self.tab.set_job_order(str(self.order.value))
+        self.tab.set_job(order=str(self.order.value))
+
+    def _on_entries(self) -> None:
+        self.tab.set_job(entries=str(self.entries.value))
 
     def _on_contour(self) -> None:
         value = str(self.contour.value)
@@ -133,7 +146,7 @@ class JobPanel(Panel):
         """Show the job in force (None: one contour, the job's inputs hidden)."""
         with self.tab.sync():
             is_job = job is not None
-            self.order.visible = self.contour.visible = is_job
+            self.order.visible = self.entries.visible = self.contour.visible = is_job
             if job is None:
                 self.info.content = NOT_A_JOB
                 self.figures.content = job_html(None)
@@ -148,6 +161,7 @@ class JobPanel(Panel):
                 self.contour.options = opts
             self.contour.value = contour_option(job.selected)
             self.order.value = job.order
+            self.entries.value = job.entries
 
     def show_job(self, summary: dict) -> None:
         self.figures.content = job_html(summary)

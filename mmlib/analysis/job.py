@@ -34,7 +34,7 @@ from mmlib.model.params import RobotParams
 from mmlib.pipeline import automatic_knots, make_split
 from mmlib.stages.contour import Contour
 from mmlib.stages.flight import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S
-from mmlib.stages.job_order import Order, Visit, order_job, travel_length
+from mmlib.stages.job_order import Entries, Order, Visit, order_job, travel_length
 from mmlib.stages.job_path import JobPath, build_job_path
 from mmlib.stages.knots import MIN_GAP_M, merge_knots
 from mmlib.stages.micro import Trajectory, plan_trajectory, spot_trajectory
@@ -84,6 +84,7 @@ class JobResult:
     contours: tuple[Contour, ...] = field(compare=False)
     visits: tuple[Visit, ...] = field(compare=False)
     notes: tuple[str, ...] = ()
+    entries: str = Entries.AUTO.value  # how the entries were chosen
     path: JobPath | None = field(default=None, compare=False)
     plan: PlanResult | None = field(default=None, compare=False)
     traj: Trajectory | None = field(default=None, compare=False)  # s: along the job's P
@@ -215,7 +216,8 @@ def _piece_name(jp: JobPath, s: float, verb: str) -> str:
         return f"the run-up to contour {int(jp.ids[1])} {verb}"
     if k + 1 == len(jp.ids):
         return f"the run-out after contour {int(jp.ids[k - 1])} {verb}"
-    return f"the transition from contour {int(jp.ids[k - 1])} to contour {int(jp.ids[k + 1])} {verb}"
+    a, b = int(jp.ids[k - 1]), int(jp.ids[k + 1])
+    return f"the transition from contour {a} to contour {b} {verb}"
 
 
 # --- the chain -----------------------------------------------------------------------------------
@@ -226,13 +228,15 @@ def plan_job(
     *,
     order: Order | str = Order.AUTO,
     knots: Mapping[int, Sequence[float]] | None = None,
+    entries: Entries | str = Entries.AUTO,
     progress: Progress | None = None,
     cancel: Cancel | None = None,
 ) -> JobResult:
     """Plan and simulate the job (see the module docstring). Bad contours raise JobError; a plan
     that fails is a result with a status and a message. ``knots``: for a contour index, its own
     knots (arc lengths along the drawn contour, as a one-contour design has them), used along
-    that contour instead of the automatic ones (the transitions keep theirs)."""
+    that contour instead of the automatic ones (the transitions keep theirs). ``entries``:
+    where each contour is entered (:class:`mmlib.stages.job_order.Entries`)."""
     base = robot or RobotParams()
     rb = params.robot(base)
     ctl = Control(progress, cancel)
@@ -253,12 +257,12 @@ def plan_job(
                      f"{x[1] * 1e3:.1f}) mm: both are marked, the crossing twice")  # fmt: skip
     ta = time.perf_counter()
     sub = [contours[k] for k in keep]
-    got = order_job(sub, order, _switch_speed(params), _drawing_accel(sub, rb))
+    got = order_job(sub, order, _switch_speed(params), _drawing_accel(sub, rb), entries)
     visits = [Visit(keep[v.index], v.entry_s, v.reverse) for v in got]
     tm["order"] = (time.perf_counter() - ta) * 1e3
     res = _Job(contours, visits, params, rb, ctl, tuple(notes), dict(knots or {})).run(tm)
     tm["total"] = (time.perf_counter() - t0) * 1e3
-    res = dataclasses.replace(res, timings_ms=tm)
+    res = dataclasses.replace(res, timings_ms=tm, entries=Entries(entries).value)
     return dataclasses.replace(res, summary=job_summary(res, params, rb))
 
 
@@ -707,6 +711,7 @@ def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str,
         "n_contours": len(res.visits),
         "n_contours_drawn": len(res.contours),
         "order": [v.index for v in res.visits],
+        "entries": res.entries,
         "marking_s": _r(marking),
         "travel_s": _r(dur - marking) if dur is not None and marking is not None else None,
         "laser_on_fraction": _r(marking / dur) if dur and marking is not None else None,
@@ -727,6 +732,7 @@ def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str,
 
 
 __all__ = [
+    "Entries",
     "JobError",
     "JobResult",
     "Order",

@@ -20,7 +20,7 @@ from mmlib.io.export import simulation_csv, summary_json, trajectory_csv
 from mmlib.io.job_io import read_job
 from mmlib.model.params import RobotParams, load_robot
 from mmlib.resources import DEFAULT_ROBOT_FILE
-from mmlib.stages.job_order import Order
+from mmlib.stages.job_order import Entries, JobSpec, Order
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -41,6 +41,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "drawn: the drawing's order",
     )
     p.add_argument(
+        "--entries",
+        choices=[e.value for e in Entries],
+        default=None,
+        help="auto: each contour entered where, and which way round, the flights in and out "
+        "take least time (default); drawn: from its drawn start, the drawn way round",
+    )
+    p.add_argument(
         "--as-is",
         action="store_true",
         help="keep the drawing's coordinates as the base frame (default: placed in the reach)",
@@ -54,10 +61,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_placement_flags(p)
 
 
-def load_job(args: argparse.Namespace, robot: RobotParams) -> tuple[list, Params, str, dict]:
-    """The contours, parameters, order and hand-set knots (contour index → knots) to plan: from
-    a drawing with the default parameters, or from a design file's job (the flags given
-    applied either way)."""
+def load_job(args: argparse.Namespace, robot: RobotParams) -> tuple[JobSpec, Params]:
+    """The job to plan (contours, order, entries, hand-set knots) and its parameters: from a
+    drawing with the default parameters, or from a design file's job (the flags given applied
+    either way)."""
     placement = placement_from_args(args)
     if args.design and args.drawing:
         raise UsageError("give a drawing or --design, not both")
@@ -69,22 +76,25 @@ def load_job(args: argparse.Namespace, robot: RobotParams) -> tuple[list, Params
         if job is None:
             raise UsageError(f"{name}: holds one contour, not a job: use mmlib run --design")
         params = params_from_args(args, design.params)
-        return list(job.contours), params, args.order or job.order, job.knots_by_contour()
+        job = job.replace(order=args.order or job.order, entries=args.entries or job.entries)
+        return job, params
     if not args.drawing:
         raise UsageError("give a drawing (SVG, DXF, or CSV with a contour column) or --design")
     if args.as_is and placement is not None:
         raise UsageError("--as-is keeps the drawing's coordinates: leave out the placement flags")
     contours = read_job(args.drawing, placement=placement, robot=robot, as_drawn=args.as_is)
     params = params_from_args(args, Params.defaults(robot))
-    return contours, params, args.order or Order.AUTO.value, {}
+    spec = JobSpec(tuple(contours), args.order or Order.AUTO.value)
+    return spec.replace(entries=args.entries or Entries.AUTO.value), params
 
 
 def run_command(args: argparse.Namespace) -> int:
     check_outputs(args.out, args.sim_out, args.summary)
     robot = load_robot(args.robot)
-    contours, params, order, knots = load_job(args, robot)
+    spec, params = load_job(args, robot)
     show = progress_printer(sys.stderr.isatty() and not args.quiet)
-    res = plan_job(contours, params, robot, order=order, knots=knots, progress=show)
+    res = plan_job(list(spec.contours), params, robot, order=spec.order,
+                   knots=spec.knots_by_contour(), entries=spec.entries, progress=show)  # fmt: skip
     if res.status not in ("ok", "tolerance"):  # nothing half-written
         raise UsageError(f"{res.status}: {res.message}")
     traj = res.export_traj() if args.out else None  # formatted only when asked for

@@ -36,7 +36,7 @@ from mmlib.design import (
 )
 from mmlib.model.params import RobotParams
 from mmlib.stages.contour import Contour, ContourError
-from mmlib.stages.job_order import JobSpec, Order
+from mmlib.stages.job_order import Entries, JobSpec, Order
 
 FORMAT = "mmdesigner-design"
 VERSION = 2
@@ -85,6 +85,7 @@ def to_dict(design: Design, job: JobSpec | None = None) -> dict[str, Any]:
     if job is not None:
         out["job"] = {
             "order": job.order,
+            "entries": job.entries,
             "selected": job.selected,
             "contours": [_contour_dict(c) for c in job.contours],
             "knots_s_m": {str(i): list(ks) for i, ks in job.knots},
@@ -118,13 +119,14 @@ def read_json(text: str | bytes, robot: RobotParams | None = None) -> tuple[Desi
 
 
 def _job(j: Any, design: Design) -> JobSpec | None:
-    """The ``job`` object: ``order``, ``selected``, ``contours`` (as ``contour``), ``knots_s_m``
-    (contour index → its hand-set knots); the selected contour must be the design's."""
+    """The ``job`` object: ``order``, ``entries`` (``auto`` when left out: files written before
+    it), ``selected``, ``contours`` (as ``contour``), ``knots_s_m`` (contour index → its
+    hand-set knots); the selected contour must be the design's."""
     if j is None:
         return None
     if not isinstance(j, dict):
         raise DesignFileError(f'"job" must be an object {{…}}, got {_kind(j)}')
-    unknown = sorted(set(j) - {"order", "selected", "contours", "knots_s_m"})
+    unknown = sorted(set(j) - {"order", "entries", "selected", "contours", "knots_s_m"})
     if unknown:
         raise DesignFileError(f"job: unknown key {unknown[0]!r}")
     cs = j.get("contours")
@@ -161,8 +163,9 @@ def _job(j: Any, design: Design) -> JobSpec | None:
         raise DesignFileError(f"job: selected must be a contour index, got {_kind(sel)}")
     try:
         job = JobSpec(
-            tuple(contours), str(j.get("order", Order.AUTO.value)), sel, tuple(sorted(hand))
-        )
+            tuple(contours), str(j.get("order", Order.AUTO.value)), sel, tuple(sorted(hand)),
+            str(j.get("entries", Entries.AUTO.value)),
+        )  # fmt: skip
     except ValueError as exc:
         raise DesignFileError(f"job: {exc}") from None
     mine = contours[sel]

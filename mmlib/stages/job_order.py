@@ -5,11 +5,14 @@ contours (the exit of one to the entry of the next), every contour lying inside 
 before it (a part cut out before its hole is lost: inner shapes first, as cut planners do).
 Order ``drawn``: the drawing's own order. Either way each closed contour is entered where, and in
 the direction, the flights in and out take least time (:func:`visits_for`); an open contour at
-the end that does.
+the end that does. With entries ``drawn`` every contour is marked from its drawn start the drawn
+way round instead (a weld seam's start and end, or a cut's lead-in, placed by the designer of
+the part: LightBurn's "choose best starting point" and "choose best direction" turned off).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -27,22 +30,30 @@ class Order(StrEnum):
     DRAWN = "drawn"  # as in the drawing
 
 
+class Entries(StrEnum):
+    AUTO = "auto"  # where, and which way round, the flights in and out take least time
+    DRAWN = "drawn"  # each contour from its drawn start, the drawn way round
+
+
 @dataclass(frozen=True)
 class JobSpec:
     """A job as a design holds it (the designer, the design file's ``job``): the drawing's
     contours, the order asked for, the contour whose knots are edited (the design's contour),
-    and the knots set by hand (contour index → arc lengths along it; the others keep the job's
-    automatic knots)."""
+    the knots set by hand (contour index → arc lengths along it; the others keep the job's
+    automatic knots) and the entries asked for."""
 
     contours: tuple[Contour, ...] = field(compare=False)
     order: str = Order.AUTO.value
     selected: int = 0
     knots: tuple[tuple[int, tuple[float, ...]], ...] = ()
+    entries: str = Entries.AUTO.value
 
     def __post_init__(self) -> None:
         n = len(self.contours)
         if self.order not in tuple(Order):
             raise ValueError(f"order must be one of {', '.join(Order)}, got {self.order!r}")
+        if self.entries not in tuple(Entries):
+            raise ValueError(f"entries must be one of {', '.join(Entries)}, got {self.entries!r}")
         if n and not 0 <= self.selected < n:
             raise ValueError(f"selected contour {self.selected} is not one of 0 … {n - 1}")
         bad = [i for i, _ in self.knots if not 0 <= i < n]
@@ -59,7 +70,10 @@ class JobSpec:
             d.pop(i, None)
         else:
             d[i] = tuple(float(v) for v in ks)
-        return JobSpec(self.contours, self.order, self.selected, tuple(sorted(d.items())))
+        return dataclasses.replace(self, knots=tuple(sorted(d.items())))
+
+    def replace(self, **changes: Any) -> JobSpec:
+        return dataclasses.replace(self, **changes)
 
 
 @dataclass(frozen=True)
@@ -363,23 +377,28 @@ def order_job(
     order: Order | str = Order.AUTO,
     speed_m_s: float = DEFAULT_SPEED_M_S,
     accel_m_s2: float = DEFAULT_ACCEL_M_S2,
+    entries: Entries | str = Entries.AUTO,
 ) -> list[Visit]:
-    """The visits of a job: :class:`Order` ``auto`` or ``drawn``; the entries chosen for the
-    flights of a spot meeting and leaving each contour at ``speed_m_s`` with an arm that
-    accelerates at ``accel_m_s2``."""
-    order = Order(order)
+    """The visits of a job: :class:`Order` ``auto`` or ``drawn``; :class:`Entries` ``auto``,
+    chosen for the flights of a spot meeting and leaving each contour at ``speed_m_s`` with an
+    arm that accelerates at ``accel_m_s2``, or ``drawn`` (the automatic order is then the one
+    found with the entries free: the drawn starts only fix where each contour is marked from)."""
+    order, entries = Order(order), Entries(entries)
     if not contours:
         return []
     flight = (speed_m_s, accel_m_s2)
     if order is Order.DRAWN:
-        return visits_for(contours, list(range(len(contours))), flight=flight)
-    inside = containers(contours)
-    seq = _nearest_neighbour(contours, inside)
-    seq = _two_opt(contours, seq, inside)
+        seq = list(range(len(contours)))
+    else:
+        inside = containers(contours)
+        seq = _two_opt(contours, _nearest_neighbour(contours, inside), inside)
+    if entries is Entries.DRAWN:
+        return [Visit(i, 0.0, False) for i in seq]
     return visits_for(contours, seq, flight=flight)
 
 
 __all__ = [
+    "Entries",
     "JobSpec",
     "Order",
     "Visit",

@@ -62,21 +62,21 @@ def cli(tmp_path_factory):
     done: dict[str, tuple[str, dict]] = {}
     tmp = tmp_path_factory.mktemp("job")
 
-    def get(order: str) -> tuple[str, dict]:
-        if order not in done:
-            done[order] = mmlib_job(tmp, order)
-        return done[order]
+    def get(order: str, entries: str = "auto") -> tuple[str, dict]:
+        if (order, entries) not in done:
+            done[order, entries] = mmlib_job(tmp, order, entries)
+        return done[order, entries]
 
     return get
 
 
-def mmlib_job(tmp_path, order: str) -> tuple[str, dict]:
+def mmlib_job(tmp_path, order: str, entries: str = "auto") -> tuple[str, dict]:
     """mmlib job's trajectory CSV and summary for the fixture (default placement, as uploaded)."""
     drawing = tmp_path / "plate.svg"
     drawing.write_bytes(PLATE_SVG)
-    out, summ = tmp_path / f"job_{order}.csv", tmp_path / f"job_{order}.json"
-    argv = ["job", str(drawing), "--order", order, "--quiet", "--out", str(out), "--summary",
-            str(summ)]  # fmt: skip
+    out, summ = (tmp_path / f"job_{order}_{entries}.{x}" for x in ("csv", "json"))
+    argv = ["job", str(drawing), "--order", order, "--entries", entries, "--quiet", "--out",
+            str(out), "--summary", str(summ)]  # fmt: skip
     assert main(argv) == 0
     return out.read_text(), json.loads(summ.read_text())
 
@@ -175,6 +175,25 @@ def test_switching_the_order_changes_the_time(job_page, server, cli):
     assert auto["sequence"] != drawn["sequence"]
     _, want_auto = cli("auto")
     assert float(auto["durationS"]) == pytest.approx(want_auto["duration_s"], abs=1e-9)
+
+
+def test_the_drawn_entries_are_mmlib_jobs(job_page, server, cli):
+    """Entries drawn: every contour from its drawn start (the order drawn, as the test before
+    left it), the figures and the job mmlib job --entries drawn plans; then back to auto."""
+    tab = only_tab(server)
+    before = status(job_page)
+    choose(job_page, "Entries", "drawn")
+    wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    fig = job_figures(job_page)
+    _, want = cli("drawn", "drawn")
+    assert fig["entries"] == "drawn" and tab.job.entries == "drawn"
+    assert float(fig["durationS"]) == pytest.approx(want["duration_s"], abs=1e-9)
+    _, free = cli("drawn")
+    assert want["duration_s"] != free["duration_s"]  # (else this shows nothing)
+    before = status(job_page)
+    choose(job_page, "Entries", "auto")
+    wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
+    assert job_figures(job_page)["entries"] == "auto"
 
 
 def test_a_knot_edited_on_one_contour_replans_the_job(job_page, server):
