@@ -6,8 +6,10 @@
    windows, where the plan holds its level): the largest deviation from v_const in cruise on every
    example contour and a zigzag; the spot error; the same contours under timing ``paper``.
 2. A sheet of a dozen parts 20–60 mm apart, drawn in a shuffled order (parts of 15–25 and of
-   30–50 mm): laser-on share, auto vs drawn, the job vs its part-by-part baseline (and where the
-   time goes), error while marking; the same over five part sizes and four shuffles.
+   30–50 mm): laser-on share, auto vs drawn (the drawing's order, entries chosen as auto's are)
+   and vs as drawn (its order and each contour's drawn start and direction), the job vs its
+   part-by-part baseline (and where the time goes), error while marking; the same over five
+   part sizes and four shuffles.
 3. Compute time against motion time, 12 → 200 contours (medians of ``--repeat``); ordering 200
    contours.
 
@@ -154,8 +156,12 @@ def dozen(robot) -> None:
               "drawn in a shuffled order (seed 3)")  # fmt: skip
         cs = sheet(12, size, (0.02, 0.06), seed=3)
         r = {o: plan_job(cs, p, robot, order=o) for o in ("drawn", "auto")}
-        for o in ("drawn", "auto"):
+        r["as drawn"] = plan_job(cs, p, robot, order="drawn", entries="drawn")
+        for o in ("as drawn", "drawn", "auto"):
             job_line(o, r[o])
+        whole = r["auto"].summary["duration_s"] / r["as drawn"].summary["duration_s"]
+        print("  (as drawn: the drawing's order, each contour from its drawn start the drawn way;"
+              f" auto ÷ as drawn {whole:.3f})")  # fmt: skip
         a, d = r["auto"].summary, r["drawn"].summary
         pbp = a["part_by_part_duration_s"]
         alone = pbp - a["duration_s"]
@@ -172,14 +178,17 @@ def dozen(robot) -> None:
         for seed in SEEDS:
             cs = sheet(12, size, (0.02, 0.06), seed=seed)
             r = {o: plan_job(cs, p, robot, order=o).summary for o in ("drawn", "auto")}
+            as_drawn = plan_job(cs, p, robot, order="drawn", entries="drawn").summary
             row.append((r["auto"]["duration_s"] / r["drawn"]["duration_s"],
+                        r["auto"]["duration_s"] / as_drawn["duration_s"],
                         r["auto"]["laser_on_fraction"],
                         r["auto"]["duration_s"] / r["auto"]["part_by_part_duration_s"]))  # fmt: skip
-        ratio, on, pbp = (np.array(x) for x in zip(*row, strict=True))
+        ratio, whole, on, pbp = (np.array(x) for x in zip(*row, strict=True))
         print(f"    parts {size * 0.6e3:2.0f}–{size * 1e3:2.0f} mm: auto ÷ drawn "
               f"{' '.join(f'{x:.3f}' for x in ratio)} (seeds {SEEDS}; median "
-              f"{np.median(ratio):.3f}), laser on {np.median(on) * 100:.0f} %, auto ÷ part by "
-              f"part {np.median(pbp):.3f} (medians)")  # fmt: skip
+              f"{np.median(ratio):.3f}); auto ÷ as drawn {' '.join(f'{x:.3f}' for x in whole)} "
+              f"(median {np.median(whole):.3f}); laser on {np.median(on) * 100:.0f} %, auto ÷ "
+              f"part by part {np.median(pbp):.3f} (medians)")  # fmt: skip
 
 
 def scaling(robot, sizes, repeat: int) -> None:

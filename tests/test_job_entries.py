@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from mmlib.analysis import job
 from mmlib.analysis.job import plan_job
 from mmlib.cli.main import main
 from mmlib.design import Design, Params
@@ -118,3 +119,16 @@ def test_a_bad_entries_flag_is_one_line_and_exit_2(tmp_path, capsys):
     assert main(["job", str(src), "--entries", "best"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--entries" in err[0] and "'best'" in err[0], err
+
+
+def test_a_flight_the_refinement_cannot_fix_is_flown_by_the_arm(robot, monkeypatch):
+    """A cubic spline is global: a knot added where the micro leaves its field moves the arm
+    elsewhere, and a drawing entered at its drawn corners took six rounds (the benchmark's
+    21–35 mm sheet, seed 2: refused after the four there were). When the rounds run out the
+    arm flies the spot's flights (their knots kept) instead of the job being refused: with two
+    rounds this drawing is refused without that."""
+    monkeypatch.setattr(job, "FIELD_REFINE_ROUNDS", 2)
+    res = plan_job(sheet(12, seed=2), Params.defaults(robot), robot, order="drawn",
+                   entries="drawn")  # fmt: skip
+    assert res.ok, res.message
+    assert res.summary["max_micro_offset_mm"] <= res.summary["field_limit_mm"]

@@ -54,7 +54,7 @@ from mmlib.stages.workspace import (
 
 MIN_CONTOUR_M = 1e-3  # shorter than this is a dot, not a contour to mark
 DUPLICATE_TOL_M = 1e-6
-FIELD_REFINE_ROUNDS = 4  # rounds of knots added where the micro would leave its field
+FIELD_REFINE_ROUNDS = 12  # rounds of knots added where the micro would leave its field
 MAX_JOB_DURATION_S = 300.0  # 3 M micro periods: beyond this the arrays outgrow a shared machine
 
 
@@ -327,20 +327,9 @@ class _Job:
         P = jp.contour
         field = min(robot.micro.field_half_m)
         try:
-            knots = _off_flights(automatic_knots(P, p, robot), jp)
-            for v in self.visits:  # knots set by hand, or those of a contour's own design
-                ks: Sequence[float] | np.ndarray | None = self.knots.get(v.index)
-                c = self.contours[v.index]
-                if ks is None and _wider_than_field(c, field):
-                    ks = self._own_knots(c, v, jp, v.index in from_entry)
-                if ks is not None:
-                    knots = with_contour_knots(knots, jp, self.contours, self.visits, v.index, ks)
-            spline, path, fc = self._split(P, knots)
-            for _ in range(FIELD_REFINE_ROUNDS):  # knots added where the micro would leave
-                if fc is None or fc.ok:
-                    break
-                knots = _refined(knots, fc.intervals())
-                spline, path, fc = self._split(P, knots)
+            knots, spline, path, fc = self._fitted(jp, from_entry, off_flights=True)
+            if fc is not None and not fc.ok:  # the arm flies the spot's flights, as a last try
+                knots, spline, path, fc = self._fitted(jp, from_entry, off_flights=False)
         except (SplitError, ValueError) as e:
             return self.result("invalid", f"the job's path cannot be split: {e}", path=jp)
         if fc is not None and not fc.ok:
@@ -359,6 +348,31 @@ class _Job:
         cap2 = math.inf if p.speed_cap_m_s is None else p.speed_cap_m_s**2
         top, levels2 = marking_levels(jp, s_grid, pd.limit_curve(), cap2)
         return _Layout(jp, knots, spline, path, pd, top, levels2)
+
+    def _fitted(self, jp: JobPath, from_entry: frozenset[int], off_flights: bool):
+        """P's knots (without those inside the flights, ``off_flights``), the split through
+        them and its field check, knots added where the micro would leave its field. A cubic
+        spline is global: a knot added in one place moves the arm elsewhere, and a drawing
+        entered at its drawn corners needed six rounds (21–35 mm parts, seed 2)."""
+        p, robot, P = self.p, self.robot, jp.contour
+        field = min(robot.micro.field_half_m)
+        knots = automatic_knots(P, p, robot)
+        if off_flights:
+            knots = _off_flights(knots, jp)
+        for v in self.visits:  # knots set by hand, or those of a contour's own design
+            ks: Sequence[float] | np.ndarray | None = self.knots.get(v.index)
+            c = self.contours[v.index]
+            if ks is None and _wider_than_field(c, field):
+                ks = self._own_knots(c, v, jp, v.index in from_entry)
+            if ks is not None:
+                knots = with_contour_knots(knots, jp, self.contours, self.visits, v.index, ks)
+        spline, path, fc = self._split(P, knots)
+        for _ in range(FIELD_REFINE_ROUNDS):  # knots added where the micro would leave
+            if fc is None or fc.ok:
+                break
+            knots = _refined(knots, fc.intervals())
+            spline, path, fc = self._split(P, knots)
+        return knots, spline, path, fc
 
     def _own_knots(self, c: Contour, v: Visit, jp: JobPath, from_entry: bool) -> np.ndarray:
         """A wide contour's own design's knots (drawn arc lengths): placed from its drawn start,

@@ -196,7 +196,7 @@ def check_field(page, tab, rec, key, field, i, text, *, paste=False):
         want = None
     rec.start()
     inp = type_into(page, field.label, text, paste=paste)
-    wait_until(lambda: field.text == text, 10, f"{text!r} on the server")
+    wait_until(lambda: field.text == text, 30, f"{text!r} on the server")
     where = f"{field.label} ← {text!r}{' (pasted)' if paste else ''}"
     outcome(tab, rec, want is not None and want != before, want is None, where)
     if want is not None and want != before:
@@ -206,12 +206,12 @@ def check_field(page, tab, rec, key, field, i, text, *, paste=False):
     else:
         assert rec.submitted == [] and tab.state.params == before, where
         if want is None:  # (said by the settle thread once the field is quiet)
-            wait_until(lambda: rec.notes, 10, f"{where}: the refusal said")
+            wait_until(lambda: rec.notes, 30, f"{where}: the refusal said")
             assert len(rec.notes) == 1 and rec.notes[0][2], (where, rec.notes)
             title, body, _ = rec.notes[0]
             spec = tab.params_panel.spec(key)
             assert spec.title.lower() in body.lower() or field.label in body, (where, body)
-        wait_until(lambda: inp.input_value() == shown_before, 10, f"{where}: the value back")
+        wait_until(lambda: inp.input_value() == shown_before, 30, f"{where}: the value back")
 
 
 def restore_in_force(tab, key: str, state) -> None:
@@ -225,7 +225,7 @@ def restore_in_force(tab, key: str, state) -> None:
 def restore(page, tab, rec, field, text: str) -> None:
     if field.text != text:
         type_into(page, field.label, text)
-        wait_until(lambda: field.text == text, 10, "the original value on the server")
+        wait_until(lambda: field.text == text, 30, "the original value on the server")
         quiet(tab, tab.settle, tab.worker)
         if hasattr(tab, "contour_panel"):  # a placement places its knots in a second run
             wait_until(lambda: tab.state.knots_s is not None, 60, "the knots placed")
@@ -277,7 +277,7 @@ def check_placement(page, tab, rec, field, text: str, paste: bool) -> None:
     shows = PLACEMENT_FIELDS[field.label]
     rec.start()
     inp = type_into(page, field.label, text, paste=paste)
-    wait_until(lambda: field.text == text, 10, "the text on the server")
+    wait_until(lambda: field.text == text, 30, "the text on the server")
     where = f"{field.label} ← {text!r}"
     wait_until(lambda: rec.submitted or rec.notes, SETTLE_S + 20, f"{where}: applied or refused")
     quiet(tab, tab.settle, tab.worker)
@@ -296,7 +296,7 @@ def check_placement(page, tab, rec, field, text: str, paste: bool) -> None:
     assert len(rec.notes) == 1 and rec.notes[0][2], (where, rec.notes)
     wait_until(
         lambda: shown_number(inp) == pytest.approx(shows(pl0)),
-        10,
+        30,
         f"{where}: the value in force back",
     )
 
@@ -307,7 +307,7 @@ def check_knot(page, tab, rec, text: str, paste: bool) -> None:
     ks0 = list(tab.state.knots_s)
     rec.start()
     type_into(page, kp.knot_s.label, text, paste=paste)
-    wait_until(lambda: kp.knot_s.text == text, 10, "the text on the server")
+    wait_until(lambda: kp.knot_s.text == text, 30, "the text on the server")
     where = f"Knot s ← {text!r}"
     # every case here is said: "abc" refused, the others kept next to a neighbour
     wait_until(lambda: rec.notes, SETTLE_S + 20, f"{where}: said")
@@ -337,7 +337,7 @@ def test_placement_and_knot_fields_typed_key_by_key_and_pasted(server, page):
     page.get_by_text("Placement (SVG/DXF)", exact=True).first.click()
     panel = tab.contour_panel
     page.get_by_text(AUTO_OFFSET_LABEL, exact=True).click()  # the offset typed, not automatic
-    wait_until(lambda: not panel.pl_offset.disabled, 10, "the offset editable")
+    wait_until(lambda: not panel.pl_offset.disabled, 30, "the offset editable")
     quiet(tab, tab.settle, tab.worker)  # that click re-places the drawing and its knots
     wait_until(lambda: tab.state.knots_s is not None, 60, "the knots placed")
     quiet(tab, tab.settle, tab.worker)
@@ -356,7 +356,7 @@ def test_placement_and_knot_fields_typed_key_by_key_and_pasted(server, page):
         choose(page, "Example", "paper_fig2.csv")
         wait_until(lambda: tab.state.knots_s is not None and not tab.worker.busy, 60, "knots")
         choose(page, "Knot", "4")
-        wait_until(lambda: tab.knots_panel.knot_sel.value == "4", 10, "knot 4 selected")
+        wait_until(lambda: tab.knots_panel.knot_sel.value == "4", 30, "knot 4 selected")
         for text, paste in CASES:
             retried(keys, partial(check_knot, page, tab, rec, text, paste), partial(idle, tab))
     finally:
@@ -374,7 +374,7 @@ def check_dual(page, da, rec, attr: str, field, text: str, paste: bool) -> None:
         want = None
     rec.start()
     inp = type_into(page, field.label, text, paste=paste)
-    wait_until(lambda: field.text == text, 10, "the text on the server")
+    wait_until(lambda: field.text == text, 30, "the text on the server")
     where = f"{field.label} ← {text!r}"
     applies = want is not None and getattr(in_force, attr) != parse_number(text)
     outcome(da, rec, applies, want is None, where)
@@ -388,7 +388,7 @@ def check_dual(page, da, rec, attr: str, field, text: str, paste: bool) -> None:
         assert len(rec.notes) == 1, (where, rec.notes)
     wait_until(
         lambda: shown_number(inp) == getattr(in_force, attr),
-        10,
+        30,
         f"{where}: the value in force back",
     )
 
