@@ -132,3 +132,26 @@ def test_a_flight_the_refinement_cannot_fix_is_flown_by_the_arm(robot, monkeypat
                    entries="drawn")  # fmt: skip
     assert res.ok, res.message
     assert res.summary["max_micro_offset_mm"] <= res.summary["field_limit_mm"]
+
+
+L_PART_MM = [[838.29, 5.2], [856.27, 5.2], [856.27, 12.4], [845.48, 12.4], [845.48, 27.62],
+             [838.29, 27.62]]  # fmt: skip
+HEPTAGON_MM = [[1069.19, -62.08], [1066.19, -55.86], [1059.46, -54.32], [1054.07, -58.62],
+               [1054.07, -65.53], [1059.46, -69.83], [1066.19, -68.29]]  # fmt: skip
+OCTAGON_MM = [[1006.6, 22.45], [1003.77, 29.26], [996.95, 32.09], [990.14, 29.26],
+              [987.31, 22.45], [990.14, 15.63], [996.95, 12.8], [1003.77, 15.63]]  # fmt: skip
+
+
+def test_a_small_contour_slowed_by_the_jobs_knots_gets_its_own(robot, monkeypatch):
+    """A contour narrower than the field keeps the knots of the job's path, which fall on its
+    corners by chance: this 15 mm heptagon (three parts of the benchmark's 15–25 mm sheet, as
+    drawn) was marked at 0.442 m/s with them. Tried with its own design's knots placed from
+    where the job enters it, kept because the job gets shorter: 0.53 m/s."""
+    cs = [Contour(np.array(p) / 1e3, closed=True) for p in (L_PART_MM, HEPTAGON_MM, OCTAGON_MM)]
+    p = Params.defaults(robot)
+    got = plan_job(cs, p, robot, order="drawn", entries="drawn")
+    monkeypatch.setattr(job._Job, "_better_knots", lambda self, lay, plan: (lay, plan))
+    kept = plan_job(cs, p, robot, order="drawn", entries="drawn")
+    assert kept.levels[1] < 0.45  # (else this shows nothing)
+    assert got.levels == pytest.approx([V] * 3)
+    assert got.summary["duration_s"] < kept.summary["duration_s"] - 0.01

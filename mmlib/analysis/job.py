@@ -321,8 +321,9 @@ class _Job:
 
     def _layout(self, jp: JobPath, from_entry: frozenset[int] = frozenset()) -> _Layout | JobResult:
         """P's knots, the split and field check, the path dynamics and each contour's marking
-        level (``from_entry``: wide contours whose own knots are placed from where the job
-        enters them, not from their drawn start)."""
+        level (``from_entry``: contours given their own design's knots placed from where the
+        job enters them; a wide contour has its own design's knots anyway, from its drawn start
+        unless it is one of these)."""
         p, robot = self.p, self.robot
         P = jp.contour
         field = min(robot.micro.field_half_m)
@@ -362,7 +363,7 @@ class _Job:
         for v in self.visits:  # knots set by hand, or those of a contour's own design
             ks: Sequence[float] | np.ndarray | None = self.knots.get(v.index)
             c = self.contours[v.index]
-            if ks is None and _wider_than_field(c, field):
+            if ks is None and (v.index in from_entry or _wider_than_field(c, field)):
                 ks = self._own_knots(c, v, jp, v.index in from_entry)
             if ks is not None:
                 knots = with_contour_knots(knots, jp, self.contours, self.visits, v.index, ks)
@@ -401,21 +402,23 @@ class _Job:
         return plan
 
     def _better_knots(self, lay: _Layout, plan: PlanResult) -> tuple[_Layout, PlanResult]:
-        """The layout with the wide contours marked under the process speed given their own
-        knots placed from where the job enters them, when the job gets shorter. A closed
-        contour's automatic knots depend on where it starts, and so does eq 17's bound at its
-        features: trimesh's ``calibration_pattern 2.DXF`` marked its 1.2 m outline at 0.498 m/s
-        with the knots from its drawn start, at 0.53 m/s from the job's entry (2.739 → 2.590 s,
-        its part-by-part baseline 2.633 s). One more layout and plan, only for such jobs."""
+        """The layout with the contours marked under the process speed given their own
+        design's knots placed from where the job enters them, when the job gets shorter. A
+        closed contour's automatic knots depend on where it starts, and so does eq 17's bound
+        at its features: trimesh's ``calibration_pattern 2.DXF`` marked its 1.2 m outline at
+        0.498 m/s with the knots from its drawn start, at 0.53 m/s from the job's entry (2.739
+        → 2.590 s, its part-by-part baseline 2.633 s). A contour narrower than the field keeps
+        P's knots, which fall on its corners by chance: a 15 mm heptagon entered at its drawn
+        corner was marked at 0.440 m/s with them, 0.53 m/s with its own (the benchmark's 15–25
+        mm sheet as drawn, seed 3: 2.721 → 2.701 s). One more layout and plan, only for jobs
+        with a slow contour; the slow ones are tried together."""
         if self.p.speed_cap_m_s is None:
             return lay, plan
-        field = min(self.robot.micro.field_half_m)
         low = lay.levels2 < (self.p.speed_cap_m_s * (1.0 - SLOW_SHARE)) ** 2
-        wide = [v.index for j, v in enumerate(self.visits) if low[j] and v.index not in self.knots
-                and _wider_than_field(self.contours[v.index], field)]  # fmt: skip
-        if not wide:
+        slow = [v.index for j, v in enumerate(self.visits) if low[j] and v.index not in self.knots]
+        if not slow:
             return lay, plan
-        trial = self._layout(lay.jp, frozenset(wide))
+        trial = self._layout(lay.jp, frozenset(slow))
         better = None if isinstance(trial, JobResult) else self._planned(trial)
         if isinstance(trial, JobResult) or not isinstance(better, PlanResult):
             return lay, plan
