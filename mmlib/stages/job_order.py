@@ -154,6 +154,21 @@ def _ends(contour: Contour, entry_s: float, reverse: bool) -> tuple[np.ndarray, 
     return (b, a) if reverse else (a, b)
 
 
+CHAIN_TOL_M = 1e-5  # an exit this close to the next contour's entry: the laser stays on
+CHAIN_MAX_TURN_DEG = 135.0  # … when the path turns by at most this there (a sharper turn flies)
+
+
+def chained(p_out: np.ndarray, t_out: np.ndarray, p_in: np.ndarray, t_in: np.ndarray) -> np.ndarray:
+    """Where a contour's exit (point, unit tangent) is the next one's entry: the two are marked
+    as one stretch, the laser on through the joint, and the micro takes its corner as any
+    corner of a contour. A drawing's outline is often several open paths end to end (a DXF's
+    lines and arcs, an SVG's segments): trimesh's MIL.svg flew a 21 mm loop at each of its
+    joints, 20–28 ms where there is nothing to travel. Rows of (n, 2) arrays, or one point."""
+    gap = np.hypot(p_in[..., 0] - p_out[..., 0], p_in[..., 1] - p_out[..., 1])
+    turn = np.sum(np.asarray(t_out) * np.asarray(t_in), axis=-1)
+    return (gap <= CHAIN_TOL_M) & (turn >= np.cos(np.radians(CHAIN_MAX_TURN_DEG)))
+
+
 CANDIDATE_STEP_M = 0.01  # a closed contour's entry candidates: the middle of every ≤ 10 mm piece
 MAX_CANDIDATES = 48  # … of at most this many pieces (either way round: twice as many)
 ENTRY_SWEEPS = 2  # passes re-picking the entries, each between its neighbours' entries
@@ -247,8 +262,10 @@ def _repicked(
         q, w = q[group], speed * w[group]
         if side < 0:
             t = fastest_times(q, w, mine["p_in"], speed * mine["t_in"], accel)
+            t = np.where(chained(q, w / speed, mine["p_in"], mine["t_in"]), 0.0, t)
         else:
             t = fastest_times(mine["p_out"], speed * mine["t_out"], q, w, accel)
+            t = np.where(chained(mine["p_out"], mine["t_out"], q, w / speed), 0.0, t)
         cost += np.where(has[group], t, 0.0)
     order = np.lexsort((cost, group))
     first = order[np.searchsorted(group[order], np.arange(len(ns)))]
@@ -402,6 +419,7 @@ __all__ = [
     "JobSpec",
     "Order",
     "Visit",
+    "chained",
     "containers",
     "inside_ok",
     "marked_points",

@@ -7,9 +7,10 @@ across every laser switch (skywriting: the spot is on the contour, at speed, whe
 switches on, and still at it when it switches off). The job's first contour is entered the
 same way: the arm starts at rest on a straight run-up along its entry tangent, long enough to
 bring the spot to speed before the laser switches on, and the last contour is left on a
-straight run-out where the arm stops with the laser off. The pieces table says which
-arc-length span of P is which contour (laser on) or which stretch with the laser off (a
-run-up, a transition, a run-out).
+straight run-out where the arm stops with the laser off. Where a contour's exit is the next
+one's entry (:func:`mmlib.stages.job_order.chained`) there is no transition: the laser stays
+on. The pieces table says which arc-length span of P is which contour (laser on) or which
+stretch with the laser off (a run-up, a transition, a run-out).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 
 from mmlib.stages.contour import Contour
 from mmlib.stages.flight import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S, flight_time, flight_times
-from mmlib.stages.job_order import Visit
+from mmlib.stages.job_order import Visit, chained
 
 RUN_UP_M = 2e-3  # the straight lead-in / lead-out of a transition (the tangent kept across)
 RUN_UP_MARGIN = 2.0  # the job's run-up and run-out: this × the distance to reach speed at rest
@@ -141,9 +142,12 @@ def build_job_path(
         p0, p1 = a + RUN_UP_M * ta, b - RUN_UP_M * tb
         acc = np.array([_accel(accel, a[n], b[n]) for n in range(len(a))])
         T = flight_times(p0, speed_m_s * ta, p1, speed_m_s * tb, acc)
+        joined = chained(a, ta, b, tb)
         for n, v in enumerate(visits[1:]):
-            tr = _flown(p0[n], ta[n], p1[n], tb[n], b[n], speed_m_s * float(T[n]))
-            pieces += [(tr, -1, False), (paths[n + 1], v.index, True)]
+            if not joined[n]:  # (a joint: the next contour goes on from this one's exit)
+                tr = _flown(p0[n], ta[n], p1[n], tb[n], b[n], speed_m_s * float(T[n]))
+                pieces.append((tr, -1, False))
+            pieces.append((paths[n + 1], v.index, True))
     pieces.append((np.vstack([a1 + d1 * t1]), -1, False))  # the run-out: the arm stops
     chain = [pieces[0][0]]
     starts, ends, ids, on = [], [], [], []
