@@ -86,6 +86,12 @@ def test_flying_start_and_spot_speed_measured_while_marking(jobs):
     # job used to start on its first contour at rest, the laser on, and stop on its last)
     assert a.summary["entry_speed_m_s"] == pytest.approx([V] * 12, rel=1e-3)
     assert a.summary["exit_speed_m_s"] == pytest.approx([V] * 12, rel=1e-3)
+    # the speeds of the rows where the laser switches, never over the level (an interpolation
+    # at the switch's arc length gave 0.5302 m/s on trimesh's tray drawing)
+    on = np.flatnonzero(a.traj.laser_on > 0)
+    starts = on[np.concatenate([[True], np.diff(on) > 1])]
+    assert a.summary["entry_speed_m_s"] == pytest.approx(a.traj.spot_speed[starts], abs=1e-4)
+    assert max(a.summary["entry_speed_m_s"] + a.summary["exit_speed_m_s"]) <= V
     # measured from the simulated spot (projected onto the job's path) over 10 ms windows
     s_sim, _ = a.path.contour.project(a.sim.spot[::10])
     t = a.sim.t[::10]

@@ -688,6 +688,19 @@ def _r(x: float | None, nd: int = 6) -> float | None:
     return None if x is None or not math.isfinite(x) else round(float(x), nd)
 
 
+def _switch_samples(jp: JobPath, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """The first and the last sample of each marked contour (the CSV's rows where its laser
+    switches on and off): the speeds there are the spot's as the controller gets them (an
+    interpolation at the switch's arc length mixed in the next sample off the contour, 0.5302
+    m/s against a level of 0.53)."""
+    pc = jp.piece(traj.s)  # s rises along the job: the pieces' samples are runs
+    ks = np.flatnonzero(jp.on)
+    first = np.searchsorted(pc, ks, side="left")
+    last = np.searchsorted(pc, ks, side="right") - 1
+    n = len(traj.s) - 1
+    return np.clip(first, 0, n), np.clip(np.maximum(last, first), 0, n)
+
+
 def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str, Any]:
     """The job summary of docs/interfaces.md: the run summary's keys over the whole job (errors
     while the laser is on) and the job's own."""
@@ -741,10 +754,9 @@ def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str,
     if res.slowdown is not None:
         s.update(res.slowdown.report(res.v_const, res.path.contour.at if res.path else None))
     if res.path is not None and plan is not None and plan.ok and traj is not None:
-        starts = res.path.starts[res.path.on]
-        ends = res.path.ends[res.path.on]
-        s["entry_speed_m_s"] = [_r(float(v), 4) for v in np.interp(starts, traj.s, traj.spot_speed)]
-        s["exit_speed_m_s"] = [_r(float(v), 4) for v in np.interp(ends, traj.s, traj.spot_speed)]
+        first, last = _switch_samples(res.path, traj)
+        s["entry_speed_m_s"] = [_r(float(v), 4) for v in traj.spot_speed[first]]
+        s["exit_speed_m_s"] = [_r(float(v), 4) for v in traj.spot_speed[last]]
     return s
 
 
