@@ -660,14 +660,18 @@ class DesignerTab:
                 "tolerance": "⚠ over tolerance"}.get(status, "✗ " + status)  # fmt: skip
         if summary is not None and err is not None:
             text += f" — max error {err:.3f} mm, {summary.get('duration_s', 0):.3f} s"
+
+        def attr(key: str) -> str:  # (a key a job's summary has not: empty, not "None")
+            v = None if summary is None else summary.get(key)
+            return "" if v is None else html.escape(str(v))
+
         return (
             f'<div id="mm-status" data-client="{client_id}" data-gen="{gen}" '
             f'data-status="{html.escape(status)}" '
-            f'data-busy="{int(busy)}" data-max-err-mm="{err}" '
-            f'data-length-m="{"" if summary is None else summary.get("path_length_m")}" '
-            f'data-n-knots="{"" if summary is None else summary.get("n_knots")}" '
-            f'data-field-used="{"" if summary is None else summary.get("field_used")}" '
-            f'data-split-method="{"" if summary is None else summary.get("split_method")}" '
+            f'data-busy="{int(busy)}" data-max-err-mm="{"" if err is None else err}" '
+            f'data-length-m="{attr("path_length_m")}" data-n-knots="{attr("n_knots")}" '
+            f'data-field-used="{attr("field_used")}" '
+            f'data-split-method="{attr("split_method")}" '
             f'style="font-size:0.85em;padding:2px 8px">{html.escape(text)}'
             f"{'<br><small>' + html.escape(note) + '</small>' if note else ''}</div>"
         )

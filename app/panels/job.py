@@ -7,7 +7,7 @@ from __future__ import annotations
 import html
 from typing import Any
 
-from mmlib.analysis.job import slower_contours
+from mmlib.analysis.job import duplicates, slower_contours
 from mmlib.stages.job_order import Entries, JobSpec, Order
 
 from .base import Panel, Tab, table_rows
@@ -151,12 +151,17 @@ class JobPanel(Panel):
                 self.info.content = NOT_A_JOB
                 self.figures.content = job_html(None)
                 return
+            # a duplicate is marked once, as the contour it repeats: nothing of its own to edit
+            dropped = {b for _, b in duplicates(list(job.contours))}
+            n = len(job.contours) - len(dropped)
+            dup = f" ({len(dropped)} more repeat others: marked once)" if dropped else ""
             self.info.content = (
-                f"A job of **{len(job.contours)} contours**: labelled in the 3D view with their "
-                "place in the order and their number (`2: #3`: contour 3, marked second), the "
-                "laser-off travel dashed."
+                f"A job of **{n} contours**{dup}: labelled in the 3D view with their place in the "
+                "order and their number (`2: #3`: contour 3, marked second), the laser-off travel "
+                "dashed."
             )
-            opts = tuple(contour_option(i) for i in range(len(job.contours)))
+            keep = (i for i in range(len(job.contours)) if i not in dropped or i == job.selected)
+            opts = tuple(contour_option(i) for i in keep)
             if tuple(self.contour.options) != opts:
                 self.contour.options = opts
             self.contour.value = contour_option(job.selected)

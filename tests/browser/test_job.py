@@ -261,9 +261,11 @@ def test_one_contour_over_tolerance_is_marked_too(job_page, server):
 
 
 def test_a_csv_with_a_contour_column_is_a_job(job_page, server):
-    """Three squares in the base frame (mm), rows of a contour together: a job of three."""
+    """Three squares in the base frame (mm), rows of a contour together, and the first again:
+    a job of three, the repeat said and not offered for knot editing (it has no knots of its
+    own: Add knot on it did nothing)."""
     rows = ["x_mm,y_mm,contour"]
-    for k, (x, y) in enumerate(((900, -40), (940, -40), (920, 10))):
+    for k, (x, y) in enumerate(((900, -40), (940, -40), (920, 10), (900, -40))):
         sq = [(x, y), (x + 25, y), (x + 25, y + 25), (x, y + 25), (x, y)]
         rows += [f"{px},{py},{k}" for px, py in sq]
     before = status(job_page)
@@ -272,9 +274,13 @@ def test_a_csv_with_a_contour_column_is_a_job(job_page, server):
     )
     wait_result(job_page, int(before["gen"]), timeout_ms=120_000)
     tab = only_tab(server)
-    assert tab.job is not None and len(tab.job.contours) == 3
+    assert tab.job is not None and len(tab.job.contours) == 4
     assert job_figures(job_page)["nContours"] == "3"
     assert tab.shown_job() is not None and tab.shown_job().summary["n_contours"] == 3
+    assert tuple(tab.job_panel.contour.options) == ("contour 0", "contour 1", "contour 2")
+    job_page.get_by_text("1 more repeat others: marked once", exact=False).first.wait_for(
+        state="visible", timeout=30_000
+    )
 
 
 def test_an_example_drawing_of_several_contours_is_a_job_as_its_upload(job_page, server):
