@@ -81,6 +81,15 @@ def check_geometry(contour: Contour, robot: RobotParams) -> None:
         raise ContourError(f"{bad[0]}: {bad[1]}")
 
 
+def job_fitting_scale(contours: list[Contour], pl: Placement, robot: RobotParams) -> float | None:
+    """The largest factor (≤ 1) that brings every contour of a drawing into the reach, scaled
+    about the drawing's placed centre (None: none does)."""
+    if pl.offset_m is None:
+        return None
+    ks = [fitting_scale(c, pl.offset_m, robot) for c in contours]
+    return None if any(k is None for k in ks) else min(k for k in ks if k is not None)
+
+
 def reach_problem(contour: Contour, pl: Placement, robot: RobotParams) -> str | None:
     """Why a placed drawing cannot be worked, with the scale that would fit when one does
     (None: it can be worked)."""
@@ -244,7 +253,7 @@ class ContourPanel(Panel):
             contours, pl, _ = job_from_bytes(
                 st.source.data, st.source.filename, placement=typed, robot=tab.robot
             )
-            self._check_job(st.source.filename, contours)
+            self._check_job(st.source.filename, contours, pl)
             self.next_placement, self.auto_in_force = typed, typed.offset_m is None
             tab.load_job(contours, st.replace(placement=pl))
             return
@@ -317,12 +326,18 @@ class ContourPanel(Panel):
             msg += " — " + "; ".join(notes)
         tab.notify(f"Loaded {name}", msg)
 
-    def _check_job(self, name: str, contours: list[Contour]) -> None:
-        """Refuse a job with a contour that cannot be marked, naming it (index, where, why)."""
+    def _check_job(self, name: str, contours: list[Contour], pl: Placement | None) -> None:
+        """Refuse a job with a contour that cannot be marked, naming it (index, where, why),
+        with the scale that fits the whole drawing when one does."""
         try:
             check_contours(contours, self.tab.robot)
         except JobError as e:
-            raise ContourError(f"{name}: {e}") from None
+            k = job_fitting_scale(contours, pl, self.tab.robot) if pl is not None else None
+            fits = ""
+            if pl is not None and k is not None and k < 1.0:  # out of reach or in the dead zone
+                fits = (f" — scale {proposed_scale(pl.scale * k):g} fits: press Fit into reach "
+                        "(or set Scale under Placement) and upload it again")  # fmt: skip
+            raise ContourError(f"{name}: {e}{fits}") from None
 
     def _load_job(
         self, name: str, content: bytes, ext: str, contours, pl, notes, *, example: bool = False
@@ -331,7 +346,7 @@ class ContourPanel(Panel):
         (``example``: picked from the examples, placed in the middle of the reach)."""
         tab = self.tab
         try:
-            self._check_job(name, contours)
+            self._check_job(name, contours, pl if ext != "csv" else None)
         except ContourError:
             self.refused = (name, content) if ext != "csv" else None
             raise
@@ -360,9 +375,9 @@ class ContourPanel(Panel):
         else:
             raise ContourError("Fit into reach places a drawing: upload an SVG or DXF first")
         typed = self.placement_typed()
-        contour, pl, _, _ = load_source(data, name, typed, tab.robot)
+        contours, pl, _ = job_from_bytes(data, name, placement=typed, robot=tab.robot)
         assert pl is not None and pl.offset_m is not None
-        k = fitting_scale(contour, pl.offset_m, tab.robot)
+        k = job_fitting_scale(contours, pl, tab.robot)  # every contour of it: a job, or one
         if k is None:
             raise ContourError(
                 f"{name}: no scale fits: its centre ({pl.offset_m[0] * 1e3:.1f}, "

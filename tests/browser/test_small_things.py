@@ -104,3 +104,44 @@ def test_too_large_a_drawing_is_refused_with_the_scale_that_fits_and_fit_into_re
         idle(tab)
     finally:
         del tab.notify
+
+
+def two_parts_svg() -> bytes:
+    """A 3.2 m wide drawing of two parts: a job too large for the reach."""
+    return (
+        b'<svg xmlns="http://www.w3.org/2000/svg" width="3200mm" height="300mm" '
+        b'viewBox="0 0 3200 300"><path d="M 0 0 H 1200 V 300 H 0 Z" fill="none" stroke="black"/>'
+        b'<path d="M 2000 0 H 3200 V 300 H 2000 Z" fill="none" stroke="black"/></svg>'
+    )
+
+
+def test_too_large_a_job_is_refused_with_the_scale_that_fits_every_part(server, page):
+    """A drawing of several contours out of reach: the refusal proposes the scale that brings
+    every part in, and Fit into reach loads it as a job (it used to say only "move or scale")."""
+    tab = only_tab(server)
+    idle(tab)
+    seen = []
+    real = tab.notify
+    tab.notify = lambda title, body, *, error=False: (
+        seen.append((title, body, error)),
+        real(title, body, error=error),
+    )
+    try:
+        before = tab.state
+        upload(page, "parts.svg", two_parts_svg(), "image/svg+xml")
+        wait_until(lambda: seen, 30, "the refusal")
+        title, body, error = seen[0]
+        assert error and body.startswith("parts.svg: contour") and " fits: " in body, body
+        scale = float(body.split("scale ")[-1].split(" fits")[0])
+        assert 0.2 < scale < 0.9 and tab.state is before
+        fit = page.get_by_role("button", name="Fit into reach")
+        if not fit.is_visible():
+            page.get_by_text("Placement (SVG/DXF)", exact=True).first.click()
+        g = tab.worker.generation
+        press(fit, lambda: tab.job is not None and len(tab.job.contours) == 2, "the job placed")
+        wait_until(lambda: tab.worker.generation > g, 30, "the job computed")
+        assert tab.state.placement.scale <= scale + 1e-12
+        assert all(geometry_problem(c, tab.robot) is None for c in tab.job.contours)
+        idle(tab)
+    finally:
+        del tab.notify
