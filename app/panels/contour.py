@@ -81,6 +81,22 @@ def check_geometry(contour: Contour, robot: RobotParams) -> None:
         raise ContourError(f"{bad[0]}: {bad[1]}")
 
 
+PANEL_SHARE = 0.4  # of the canvas's width the panels cover on its right (the controls and the
+# plots, 2 × 320 px: half of 1280, a third of 1920; viser reports the canvas in device pixels at
+# a DPR it changes, not in CSS pixels, so the share is a compromise, not a measurement)
+
+
+def panel_shift(cam: Any, distance_m: float) -> float:
+    """How far right of a drawing's centre to look so that the drawing sits in the middle of
+    the canvas the control panel leaves free (m at ``distance_m``; a QA pass found the right of
+    a wide drawing behind the panel at 1280 × 800)."""
+    try:  # (the browser's report of its canvas, once it has sent one)
+        fov, aspect = float(cam.fov), float(cam.aspect)
+    except (AssertionError, ZeroDivisionError):
+        fov, aspect = math.radians(50.0), 1.6
+    return 0.5 * PANEL_SHARE * 2.0 * distance_m * aspect * math.tan(0.5 * fov)
+
+
 def job_fitting_scale(contours: list[Contour], pl: Placement, robot: RobotParams) -> float | None:
     """The largest factor (≤ 1) that brings every contour of a drawing into the reach, scaled
     about the drawing's placed centre (None: none does)."""
@@ -434,7 +450,9 @@ class ContourPanel(Panel):
         if top:  # nothing of the arm to keep in view: the part fills most of the height
             d = max(1.2 * diag, 0.04)
             u = np.array([0.0, -math.sin(math.radians(3.0)), math.cos(math.radians(3.0))])
-        cam = self.tab.client.camera  # position first: viser's position setter shifts look_at
+        cam = self.tab.client.camera
+        c = c + np.array([panel_shift(cam, d), 0.0])  # (screen right is +x in both views)
+        # position first: viser's position setter shifts look_at
         cam.position = (float(c[0] + d * u[0]), float(c[1] + d * u[1]), float(d * u[2]))
         cam.look_at = (float(c[0]), float(c[1]), 0.0)
         cam.up_direction = (0.0, 0.0, 1.0)

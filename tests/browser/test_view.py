@@ -7,6 +7,7 @@ import threading
 
 import numpy as np
 import pytest
+from mmdesigner.panels.contour import panel_shift
 
 from .harness import only_tab, status, wait_result, wait_until
 
@@ -29,12 +30,18 @@ def reports(client):
     return seen
 
 
-def wait_look_at(seen, target, what: str) -> np.ndarray:
+def wait_look_at(seen, target, what: str, cam=None) -> np.ndarray:
+    """Wait for the browser to look at ``target`` (``cam``: a drawing's centre, looked at from
+    the left of the control panel: the look-at point that much right of it)."""
     box = {}
 
     def near() -> bool:
         for look, pos in reversed(list(seen)):
-            if np.linalg.norm(look[:2] - target) < 2e-3:
+            want = target
+            if cam is not None:
+                d = float(np.linalg.norm(pos - np.array([*look[:2], 0.0])))
+                want = target + np.array([panel_shift(cam, d), 0.0])
+            if np.linalg.norm(look[:2] - want) < 2e-3:
                 box["pos"] = pos
                 return True
         return False
@@ -52,12 +59,15 @@ def test_upload_frames_the_contour_and_view_buttons_move_the_camera(server, page
     )
     wait_result(page, int(before["gen"]))
     centre = np.array([1.030, 0.225])
-    pos = wait_look_at(seen, centre, "the browser's camera to look at the uploaded contour")
+    cam = tab.client.camera
+    pos = wait_look_at(seen, centre, "the browser's camera to look at the uploaded contour", cam)
     dist = float(np.linalg.norm(pos - np.array([*centre, 0.0])))
+    # the drawing left of the middle of the canvas, in the middle of what the panel leaves free
+    assert 0.01 < panel_shift(cam, dist) < 0.1
     # close, from above: the 60 mm part (72 mm across its box) fills most of the view's height
     assert 0.06 < dist < 0.12
     assert page.get_by_text("tri.csv").first.is_visible()  # the contour label names it
     page.get_by_role("button", name="Whole cell").click()
     wait_look_at(seen, np.array([0.9, -0.05]), "the whole-cell view")
     page.get_by_role("button", name="Frame contour").click()
-    wait_look_at(seen, centre, "the contour view again")
+    wait_look_at(seen, centre, "the contour view again", cam)

@@ -8,6 +8,7 @@ import os
 
 import numpy as np
 import pytest
+from mmdesigner.panels.contour import panel_shift
 from mmdesigner.panels.knots import gizmo_level, handle_sizes
 
 from .harness import MAKES_A_PICTURE, idle, only_tab, wait_until
@@ -41,8 +42,13 @@ def test_handles_arm_field_top_view_and_legend(server, page):
     gaps = np.diff(tab.state.knots_s)
     assert gizmo <= 0.8 * np.median(gaps) + 1e-12  # and to its knots: neighbours do not overlap
     # the upload is seen from above and the arm is out of the way
-    cam = tab.client.camera
-    wait_until(lambda: abs(cam.look_at[0] - 1.0225) < 1e-3, 30, "the camera on the part")
+    cam = tab.client.camera  # (looking right of the part's centre: the panel covers the right)
+
+    def on_part() -> bool:
+        d = float(np.linalg.norm(np.asarray(cam.position) - np.asarray(cam.look_at)))
+        return abs(cam.look_at[0] - 1.0225 - panel_shift(cam, d)) < 1e-3
+
+    wait_until(on_part, 30, "the camera on the part")
     d = np.asarray(cam.position) - np.asarray(cam.look_at)
     assert d[2] / np.linalg.norm(d) > np.cos(np.radians(4.0))  # within 4° of straight down
     assert not tab.view_panel.arm.value and not any(h.visible for h in scene.arm_meshes)
