@@ -359,9 +359,10 @@ class DesignerTab:
     def set_job(self, **changes: str) -> None:
         """The job in force with its ``order`` or ``entries`` changed, planned again."""
         with self._lock:
-            if self.job is None or self.job.replace(**changes) == self.job:
+            new = None if self.job is None else self.job.replace(**changes)
+            if new is None or new == self.job:
                 return
-            self.job = self.job.replace(**changes)
+            self.job = new
         self.set_state(self.state)
 
     def select_contour(self, i: int) -> None:

@@ -19,7 +19,12 @@ from mmlib.io.job_io import is_job_csv, job_from_bytes
 from mmlib.model.params import RobotParams
 from mmlib.resources import CONTOURS_DIR, REFERENCE_CONTOUR
 from mmlib.stages.contour import Contour, ContourError
-from mmlib.stages.workspace import fitting_scale, geometry_problem, proposed_scale
+from mmlib.stages.workspace import (
+    drawing_fitting_scale,
+    fitting_scale,
+    geometry_problem,
+    proposed_scale,
+)
 
 from ..numbers import NumberField, PairField
 from .base import Panel, Tab
@@ -97,13 +102,13 @@ def panel_shift(cam: Any, distance_m: float) -> float:
     return 0.5 * PANEL_SHARE * 2.0 * distance_m * aspect * math.tan(0.5 * fov)
 
 
-def job_fitting_scale(contours: list[Contour], pl: Placement, robot: RobotParams) -> float | None:
-    """The largest factor (≤ 1) that brings every contour of a drawing into the reach, scaled
-    about the drawing's placed centre (None: none does)."""
-    if pl.offset_m is None:
-        return None
-    ks = [fitting_scale(c, pl.offset_m, robot) for c in contours]
-    return None if any(k is None for k in ks) else min(k for k in ks if k is not None)
+def fits_hint(pl: Placement, k: float | None) -> str:
+    """The refusal's tail proposing the scale that fits (k: the factor that does, of the
+    placement's scale), or nothing when none helps or none is needed."""
+    if k is None or k >= 1.0:
+        return ""
+    return (f" — scale {proposed_scale(pl.scale * k):g} fits: press Fit into reach (or set Scale "
+            "under Placement) and upload it again")  # fmt: skip
 
 
 def reach_problem(contour: Contour, pl: Placement, robot: RobotParams) -> str | None:
@@ -115,13 +120,7 @@ def reach_problem(contour: Contour, pl: Placement, robot: RobotParams) -> str | 
     msg = f"{bad[0]}: {bad[1]}"
     if bad[0] != "unreachable" or pl.offset_m is None:
         return msg
-    k = fitting_scale(contour, pl.offset_m, robot)
-    if k is None or k >= 1.0:
-        return msg
-    return msg + (
-        f" — scale {proposed_scale(pl.scale * k):g} fits: press Fit into reach (or set Scale "
-        "under Placement) and upload it again"
-    )
+    return msg + fits_hint(pl, fitting_scale(contour, pl.offset_m, robot))
 
 
 def default_design(robot: RobotParams, params: Any) -> Design:
@@ -348,11 +347,9 @@ class ContourPanel(Panel):
         try:
             check_contours(contours, self.tab.robot)
         except JobError as e:
-            k = job_fitting_scale(contours, pl, self.tab.robot) if pl is not None else None
-            fits = ""
-            if pl is not None and k is not None and k < 1.0:  # out of reach or in the dead zone
-                fits = (f" — scale {proposed_scale(pl.scale * k):g} fits: press Fit into reach "
-                        "(or set Scale under Placement) and upload it again")  # fmt: skip
+            fits = ""  # (out of reach or in the dead zone: a smaller scale may fit)
+            if pl is not None and pl.offset_m is not None:
+                fits = fits_hint(pl, drawing_fitting_scale(contours, pl.offset_m, self.tab.robot))
             raise ContourError(f"{name}: {e}{fits}") from None
 
     def _load_job(
@@ -393,7 +390,7 @@ class ContourPanel(Panel):
         typed = self.placement_typed()
         contours, pl, _ = job_from_bytes(data, name, placement=typed, robot=tab.robot)
         assert pl is not None and pl.offset_m is not None
-        k = job_fitting_scale(contours, pl, tab.robot)  # every contour of it: a job, or one
+        k = drawing_fitting_scale(contours, pl.offset_m, tab.robot)  # a job's or one contour
         if k is None:
             raise ContourError(
                 f"{name}: no scale fits: its centre ({pl.offset_m[0] * 1e3:.1f}, "

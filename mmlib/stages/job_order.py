@@ -259,13 +259,13 @@ def _repicked(
             if has[k]:
                 e = _ends_and_tangents(contours[out[m].index], out[m])
                 q[k], w[k] = (e[2], e[3]) if side < 0 else (e[0], e[1])
-        q, w = q[group], speed * w[group]
+        q, w = q[group], w[group]
         if side < 0:
-            t = fastest_times(q, w, mine["p_in"], speed * mine["t_in"], accel)
-            t = np.where(chained(q, w / speed, mine["p_in"], mine["t_in"]), 0.0, t)
+            t = fastest_times(q, speed * w, mine["p_in"], speed * mine["t_in"], accel)
+            t = np.where(chained(q, w, mine["p_in"], mine["t_in"]), 0.0, t)
         else:
-            t = fastest_times(mine["p_out"], speed * mine["t_out"], q, w, accel)
-            t = np.where(chained(mine["p_out"], mine["t_out"], q, w / speed), 0.0, t)
+            t = fastest_times(mine["p_out"], speed * mine["t_out"], q, speed * w, accel)
+            t = np.where(chained(mine["p_out"], mine["t_out"], q, w), 0.0, t)
         cost += np.where(has[group], t, 0.0)
     order = np.lexsort((cost, group))
     first = order[np.searchsorted(group[order], np.arange(len(ns)))]

@@ -122,6 +122,15 @@ def fitting_scale(
     return lo
 
 
+def drawing_fitting_scale(
+    contours: list[Contour], centre_m: tuple[float, float], robot: RobotParams
+) -> float | None:
+    """:func:`fitting_scale` for every contour of a drawing scaled about the same centre: the
+    least of theirs (None: some contour no factor helps)."""
+    ks = [fitting_scale(c, centre_m, robot) for c in contours]
+    return min((k for k in ks if k is not None), default=None) if None not in ks else None
+
+
 def proposed_scale(s: float) -> float:
     """A fitting scale to propose: rounded down to 3 significant digits (so it still fits)."""
     e = math.floor(math.log10(s)) - 2

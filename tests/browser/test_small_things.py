@@ -5,6 +5,7 @@ that fits, which "Fit into reach" applies."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 
 import pytest
@@ -75,16 +76,25 @@ def test_error_chart_ticks_every_decade_and_its_top_label_fits(server, page):
     assert ax["top"] >= ax["font"] / 2, ax  # room above the plot for the top tick's label
 
 
-def test_too_large_a_drawing_is_refused_with_the_scale_that_fits_and_fit_into_reach(server, page):
-    tab = only_tab(server)
-    idle(tab)
-    seen = []
+@contextlib.contextmanager
+def notifications(tab):
+    """The notifications the tab shows while inside, as (title, body, error)."""
+    seen: list[tuple[str, str, bool]] = []
     real = tab.notify
     tab.notify = lambda title, body, *, error=False: (
         seen.append((title, body, error)),
         real(title, body, error=error),
     )
     try:
+        yield seen
+    finally:
+        del tab.notify
+
+
+def test_too_large_a_drawing_is_refused_with_the_scale_that_fits_and_fit_into_reach(server, page):
+    tab = only_tab(server)
+    idle(tab)
+    with notifications(tab) as seen:
         before = tab.state
         upload(page, "wide.svg", wide_svg(2400, 300), "image/svg+xml")
         wait_until(lambda: seen, 30, "the refusal")
@@ -102,8 +112,6 @@ def test_too_large_a_drawing_is_refused_with_the_scale_that_fits_and_fit_into_re
         assert geometry_problem(tab.state.contour, tab.robot) is None
         assert float(tab.contour_panel.pl_scale.text) == tab.state.placement.scale
         idle(tab)
-    finally:
-        del tab.notify
 
 
 def two_parts_svg() -> bytes:
@@ -120,13 +128,7 @@ def test_too_large_a_job_is_refused_with_the_scale_that_fits_every_part(server, 
     every part in, and Fit into reach loads it as a job (it used to say only "move or scale")."""
     tab = only_tab(server)
     idle(tab)
-    seen = []
-    real = tab.notify
-    tab.notify = lambda title, body, *, error=False: (
-        seen.append((title, body, error)),
-        real(title, body, error=error),
-    )
-    try:
+    with notifications(tab) as seen:
         before = tab.state
         upload(page, "parts.svg", two_parts_svg(), "image/svg+xml")
         wait_until(lambda: seen, 30, "the refusal")
@@ -143,5 +145,3 @@ def test_too_large_a_job_is_refused_with_the_scale_that_fits_every_part(server, 
         assert tab.state.placement.scale <= scale + 1e-12
         assert all(geometry_problem(c, tab.robot) is None for c in tab.job.contours)
         idle(tab)
-    finally:
-        del tab.notify
