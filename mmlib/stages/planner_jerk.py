@@ -397,7 +397,7 @@ def _basis(cols: np.ndarray, rows: np.ndarray):
 
 
 _BASIC = 1  # HighsBasisStatus.kBasic's code
-_LOWER, _UPPER = 0, 2
+_LOWER, _UPPER, _ZERO = 0, 2, 3
 # a program from a nearby plan (``near``) gives HiGHS the rows used to this share of their
 # band there (and the carried basis's rows at a bound); rows it left out that the answer
 # passes, or uses to _NEAR_AGAIN, join, and the program is solved again from its own basis
@@ -438,9 +438,9 @@ def _solve_lp(
         out = ~keep & ((r < lo - tol) | (r > hi + tol))
         if not np.any(out):
             # the basis on every row of the program (those left out basic), for the next one
-            got = h.getBasis()
-            warm.keys, warm.values, warm.cols = keys, r, _codes(got.col_status)
-            warm.rows = _widen(_codes(got.row_status), sub, len(keys))
+            cols, rows = _statuses(h, bounds, lo[sub], hi[sub], z, r[sub])
+            warm.keys, warm.values, warm.cols = keys, r, cols
+            warm.rows = _widen(rows, sub, len(keys))
             return z
         more = np.flatnonzero(out | (~keep & (_use(r, lo, hi) >= _NEAR_AGAIN)))
         keep[more] = True
@@ -449,6 +449,31 @@ def _solve_lp(
         h.addRows(len(more), lo[more], hi[more], Am.nnz, Am.indptr[:-1].astype(np.int32),
                   Am.indices.astype(np.int32), Am.data.astype(float))  # fmt: skip
     return _solve_rows(cost, A, lo, hi, bounds, keys, warm)
+
+
+def _statuses(
+    h, bounds: Bounds, lo: np.ndarray, hi: np.ndarray, z: np.ndarray, r: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The optimal basis ``h`` holds as status codes of its columns and rows, from its basic
+    variables and the answer (columns ``z``, rows ``r``): a nonbasic one sits at its nearer
+    bound (kZero where it has none). Reading ``getBasis()``'s statuses instead makes a Python
+    object of each, about 0.4 ms a thousand: more than the warm solve itself."""
+    basic = np.asarray(h.getBasicVariables()[1], dtype=np.int64)
+    col_basic = np.zeros(len(z), dtype=bool)
+    row_basic = np.zeros(len(r), dtype=bool)
+    col_basic[basic[basic >= 0]] = True
+    row_basic[-1 - basic[basic < 0]] = True
+
+    def codes(v: np.ndarray, low: np.ndarray, up: np.ndarray, at: np.ndarray) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            lower = np.abs(v - low) <= np.abs(up - v)
+        none = ~np.isfinite(low) & ~np.isfinite(up)
+        out = np.where(lower, _LOWER, _UPPER)
+        out = np.where(none, _ZERO, out)
+        return np.where(at, _BASIC, out).astype(np.int8)
+
+    lb, ub = np.asarray(bounds.lb, dtype=float), np.asarray(bounds.ub, dtype=float)
+    return codes(z, lb, ub, col_basic), codes(r, lo, hi, row_basic)
 
 
 def _widen(rows: np.ndarray, sub: np.ndarray, m: int) -> np.ndarray:
@@ -505,9 +530,9 @@ def _highs(
     if z is None:
         warm.keys = None
         return None
-    got = h.getBasis()
-    warm.keys, warm.rows, warm.cols = keys, _codes(got.row_status), _codes(got.col_status)
-    warm.values = np.asarray(h.getSolution().row_value)
+    r = A @ z
+    warm.cols, warm.rows = _statuses(h, bounds, lo, hi, z, r)
+    warm.keys, warm.values = keys, r
     return z
 
 
