@@ -503,3 +503,25 @@ def test_a_replan_after_a_large_change_is_planned_cold():
         assert abs(warm.duration - last.duration) > 0.1 * last.duration  # a large change
         assert warm.drive.iterations > 1
         assert warm.duration == pytest.approx(cold.duration, rel=1e-6)
+
+
+@pytest.mark.skipif(planner_jerk.highspy is None, reason="the warm start needs highspy")
+def test_a_warm_replan_is_the_program_that_left_the_basis_with_the_change_in_it():
+    """The basis a plan carries names the x̄ its program froze Ṡ at, and a warm replan solves
+    that program with the change in it: with no change at all it gives the same plan again
+    (not one more step of the sequence), so replanning an unchanged design is a no-op."""
+    c = load_contour(ROOT / "assets/contours/closed_square.csv")
+    p = Params.defaults(**TARGET)
+    robot = p.robot(RobotParams())
+    spline, _ = make_split(Design(c, p), robot)
+    pd, _s, _m = path_dynamics(spline, robot.macro, 2e-3)
+    cap = np.full(pd.n + 1, np.inf)
+    base = plan_optimal(pd, None)
+    limits = DriveLimits(*TARGET.values())
+    cold = with_limits(pd, base, limits, cap)
+    assert cold.drive.basis.x_ref is not None and len(cold.drive.basis.x_ref) == pd.n + 1
+    once = with_limits(pd, base, limits, cap, prior=cold)  # one program: its own last
+    twice = with_limits(pd, base, limits, cap, prior=once)
+    assert once.drive.iterations == twice.drive.iterations == 1
+    np.testing.assert_allclose(twice.x, once.x, rtol=0.0, atol=1e-9 * float(np.max(once.x)))
+    assert twice.duration == pytest.approx(once.duration, rel=1e-12)
