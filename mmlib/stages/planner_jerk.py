@@ -83,7 +83,12 @@ _AT = 0.999  # a row used to this share of its band at the first program's guess
 # start past its own budget is a failure. Budgets: (pricing, base, share per row and column).
 _DEVEX, _STEEPEST = 1, 2  # HiGHS's simplex_dual_edge_weight_strategy
 _WARM_TRIES = ((_DEVEX, 500, 0.1), (_STEEPEST, 100, 1.0))
-_COLD_ITERATIONS = 20.0
+# a cold start's budget per row and column: about ten times what a cold start of these
+# programs takes (0.24–0.32 on the benchmark's contours) and what any of 300 programs on 22
+# drawings nobody here made took from a basis (0.31 at most); one that stalls past it (a 4 mm
+# path on a 4 µm grid: 180 000 iterations, 80 s, no optimum) fails in seconds, and the
+# sequence keeps its best plan so far
+_COLD_ITERATIONS = 3.0
 
 
 @dataclass(frozen=True)
