@@ -14,6 +14,8 @@
   (``prior``) after joint 1's jerk limit rose 2 % and after the middle knot moved 0.5 mm, each
   against the cold plan of the changed problem; the torque-only planner alone and toppra's
   torque-only ``compute_parameterization`` on the same path and grid.
+* **Drawings nobody here made** (``--part drawings --drawings DIR``, e.g. trimesh's
+  ``models/2D`` fetched beside the repository): the same ratio and lower bound for each.
 * **What any plan can reach** under those limits, on the same paths: the planner's sequence
   of programs run to convergence (27 programs, trust regions down to 0.1 %), and a lower bound
   on the duration: at every node the highest Ṡ at which *some* S̈ and S⃛ hold the torques and
@@ -44,6 +46,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from mmlib.design import Design, Params  # noqa: E402
+from mmlib.errors import UserInputError  # noqa: E402
 from mmlib.io.contour_io import load_contour  # noqa: E402
 from mmlib.io.export import trajectory_csv  # noqa: E402
 from mmlib.model.dynamics import inverse_dynamics  # noqa: E402
@@ -309,15 +312,73 @@ def others(repeat: int) -> None:
     )
 
 
+_SHORTEST_M = 0.05  # a path under this is left out of the drawings' table (see drawings())
+
+
+def drawings(folder: Path) -> None:
+    """The time-optimal planner's cost of the limits on every SVG and DXF drawing in
+    ``folder`` (drawings nobody here made, e.g. trimesh's ``models/2D``: they stay out of the
+    repository), each placed by the loader's default placement at its drawn size, its longest
+    chain: the duration against the torque-only optimum and the lower bound, as in the table
+    of :func:`others`. A path shorter than _SHORTEST_M is left out: 1000 grid points on it would
+    be micrometres apart, a grid nobody plans on."""
+    print(f"time-optimal planner on the drawings in {folder}, speed cap lifted, ~1000 grid points")
+    head = (f"{'drawing':28} {'path m':>7} | {'T torque s':>10} {'T limits s':>10} {'ratio':>6} | "
+            f"{'bound':>6} | binding")  # fmt: skip
+    print(head)
+    print("-" * len(head))
+    limits = DriveLimits(JERK, RATE)
+    p = Params.defaults(**LIMITS)
+    robot = p.robot(RobotParams())
+    ratios, bounds = [], []
+    for f in sorted(folder.iterdir()):
+        if f.suffix.lower() not in (".svg", ".dxf") or f.stat().st_size == 0:
+            continue
+        try:
+            spline, _ = make_split(Design(load_contour(f, robot=robot), p), robot)
+        except UserInputError as exc:  # the loader's and the design's own messages
+            print(f"{f.name:28} left out: {str(exc).splitlines()[0][:90]}")
+            continue
+        if spline.length < _SHORTEST_M:
+            print(f"{f.name:28} left out: its path is {spline.length * 1e3:.1f} mm long")
+            continue
+        pd, _st, msg = path_dynamics(spline, robot.macro, spline.length / 1000)
+        if pd is None:
+            print(f"{f.name:28} left out: {msg[:90]}")
+            continue
+        base = plan_optimal(pd, None)
+        plan = with_limits(pd, base, limits, np.full(pd.n + 1, np.inf))
+        if not plan.ok:
+            print(f"{f.name:28} {plan.message}")
+            continue
+        bound = lower_bound(pd, limits, 1.05 * math.sqrt(float(np.max(base.x)))) / base.duration
+        ratios.append(plan.duration / base.duration)
+        bounds.append(bound)
+        print(f"{f.name:28} {spline.length:>7.3f} | {base.duration:>10.4f} {plan.duration:>10.4f} "
+              f"{ratios[-1]:>6.3f} | {bound:>6.3f} | {plan.drive.binding}")  # fmt: skip
+    if ratios:
+        print(f"({len(ratios)} drawings: ratio {min(ratios):.3f}–{max(ratios):.3f}, median "
+              f"{statistics.median(ratios):.3f}; {sum(r <= 1.10 for r in ratios)} at or under "
+              f"1.10; the bound above 1.10 on {sum(b > 1.10 for b in bounds)}: no plan under "
+              "these limits reaches 1.10 there)")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--part", choices=("all", "reference", "optimal"), default="all")
+    ap.add_argument("--part", choices=("all", "reference", "optimal", "drawings"), default="all")
+    ap.add_argument(
+        "--drawings", type=Path, help="a folder of SVG and DXF drawings (--part drawings)"
+    )
     args = ap.parse_args()
     if args.part in ("all", "reference"):
         reference(args.repeat)
     if args.part in ("all", "optimal"):
         others(args.repeat)
+    if args.part == "drawings" or (args.part == "all" and args.drawings is not None):
+        if args.drawings is None:
+            ap.error("--part drawings needs --drawings DIR")
+        drawings(args.drawings)
 
 
 if __name__ == "__main__":
