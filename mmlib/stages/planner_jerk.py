@@ -26,8 +26,9 @@ A program that starts near the previous answer (every trust-region one) gives Hi
 rows used to 80 % of their band there; the rows the answer then passes join the same solver,
 which keeps its basis, until it passes none (:func:`_solve_lp`): the same optimum from a third
 of the rows. A replan after a small change (a moved knot, a changed limit) passes the last
-plan under the limits as ``prior``: one program from that plan and the basis it kept
-(:class:`Basis`), where the cold sequence takes up to eight.
+plan under the limits as ``prior``: one program, the one that left the basis it kept
+(:class:`Basis`, with the x̄ that program froze Ṡ at) with the change in it, where the cold
+sequence takes up to eight.
 """
 
 from __future__ import annotations
