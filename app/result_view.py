@@ -21,6 +21,7 @@ from mmlib.design import Design
 from mmlib.errors import is_user_error
 from mmlib.pipeline import PipelineResult
 from mmlib.result import Result, Status
+from mmlib.stages.planner_jerk import limits_message
 
 from .panels.base import table_rows
 from .panels.job import job_markdown
@@ -211,6 +212,8 @@ class ResultDisplay:
             shows.panels()
             self.tab.progress.visible = False
             note = "" if view.status is Status.OK else view.message
+            if over := limits_message(shows.summary or {}):
+                note = f"{note} · drive limits: {over}" if note else f"drive limits: {over}"
             self.tab.status.content = self.status_html(gen, view.status, False, note, shows.summary)
         self.tab.client.flush()
         self.tab.notices.clear_before(gen)  # the errors said before it was asked for are past
@@ -247,6 +250,9 @@ class ResultDisplay:
                 "tolerance": "⚠ over tolerance"}.get(status, "✗ " + status)  # fmt: skip
         if summary is not None and err is not None:
             text += f" — max error {err:.3f} mm, {summary.get('duration_s', 0):.3f} s"
+        held = None if summary is None else summary.get("within_drive_limits")
+        if held is False:
+            text += " — ⚠ drive limits passed"
 
         def attr(key: str) -> str:  # (a key a job's summary has not: empty, not "None")
             v = None if summary is None else summary.get(key)
@@ -259,12 +265,17 @@ class ResultDisplay:
             f'data-length-m="{attr("path_length_m")}" data-n-knots="{attr("n_knots")}" '
             f'data-field-used="{attr("field_used")}" '
             f'data-split-method="{attr("split_method")}" '
+            f'data-within-drive-limits="{attr("within_drive_limits")}" '
             f'style="font-size:0.85em;padding:2px 8px">{html.escape(text)}'
             f"{'<br><small>' + html.escape(note) + '</small>' if note else ''}</div>"
         )
 
     def shown_gen(self) -> int:
         return 0 if self.tab.worker.last_result is None else self.tab.worker.last_result.generation
+
+
+def _held_text(within: bool | None) -> str | None:
+    return None if within is None else ("yes" if within else "⚠ no: see the status line")
 
 
 def summary_markdown(s: dict, baseline: Any | None) -> str:
@@ -296,6 +307,15 @@ def summary_markdown(s: dict, baseline: Any | None) -> str:
         ("max abs τ (N·m)", s.get("max_abs_tau_Nm")),
         ("τ limit (N·m)", s.get("tau_limit_Nm")),
         ("α", s.get("alpha")),
+        ("max jerk (rad/s³)", s.get("max_jerk_rad_s3")),
+        ("jerk limit (rad/s³)", s.get("jerk_limit_rad_s3") or "none"),
+        ("max torque rate (N·m/s)", s.get("max_torque_rate_Nm_s")),
+        ("torque-rate limit (N·m/s)", s.get("torque_rate_limit_Nm_s") or "none"),
+        ("drive limits held", _held_text(s.get("within_drive_limits"))),
+        ("binding limit", s.get("binding_limit")),
+        ("the limits cost (s)", s.get("limits_cost_s")),
+        ("first mode (Hz)", s.get("first_mode_hz")),
+        ("max tip deflection (mm)", s.get("max_tip_deflection_mm")),
         ("knots", s.get("n_knots")),
         ("split method", s.get("split_method")),
         (

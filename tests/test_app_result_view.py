@@ -67,3 +67,31 @@ def test_an_outcome_holds_either_result_and_the_view_reads_what_every_result_has
     shows = Shows({}, lambda: "", lambda: None, lambda: None, lambda: None)
     view = ResultView.of(failed, shows)
     assert view.status is Status.INFEASIBLE and not view.shown and "torque" in view.message
+
+
+def test_a_result_over_the_drive_limits_says_so_in_the_status_line_and_the_summary():
+    """The exported trajectory passing a drive limit (the summary's ``within_drive_limits``
+    false) shows in the status line, with the core's message, and in the Summary panel beside
+    the peaks and the limits."""
+    from unittest.mock import MagicMock
+
+    from mmdesigner.result_view import ResultDisplay, summary_markdown
+
+    from mmlib.stages.planner_jerk import limits_message
+
+    over = [{"limit": "jerk_M2", "limit_value": 2000.0, "max": 6000.0, "ratio": 3.0,
+             "t_s": 0.2, "share_of_time": 0.01}]  # fmt: skip
+    s = {"status": "ok", "max_err_mm": 0.01, "duration_s": 1.2, "within_drive_limits": False,
+         "drive_limits_over": over, "max_jerk_rad_s3": [100.0, 6000.0],
+         "jerk_limit_rad_s3": [2000.0, 2000.0], "binding_limit": "jerk_M2"}  # fmt: skip
+    view = MagicMock()
+    view.tab.client.client_id = 7
+    note = "drive limits: " + limits_message(s)
+    page = ResultDisplay.status_html(view, 3, "ok", False, note, s)
+    assert 'data-within-drive-limits="False"' in page and "drive limits passed" in page
+    assert "joint 2&#x27;s jerk limit 2000 rad/s³" in page
+    md = summary_markdown(s, None)
+    assert "| max jerk (rad/s³) | 100.000, 6000.000 |" in md
+    assert "| drive limits held | ⚠ no: see the status line |" in md
+    held = ResultDisplay.status_html(view, 3, "ok", False, "", s | {"within_drive_limits": True})
+    assert "drive limits passed" not in held

@@ -525,3 +525,45 @@ def test_a_warm_replan_is_the_program_that_left_the_basis_with_the_change_in_it(
     assert once.drive.iterations == twice.drive.iterations == 1
     np.testing.assert_allclose(twice.x, once.x, rtol=0.0, atol=1e-9 * float(np.max(once.x)))
     assert twice.duration == pytest.approx(once.duration, rel=1e-12)
+
+
+def test_a_trajectory_that_passes_a_limit_is_said_so_with_where_and_how_far():
+    """Where the planner cannot bring the exported trajectory under a limit (its replans keep
+    at least 30 % of the unlimited speed), the summary says which limits it passes, by how
+    much and where, and the command line warns on stderr (exit 0: the plan is written)."""
+    t = np.linspace(0.0, 0.1, 1001)
+    alpha = np.column_stack([np.where(t > 0.05, 10.0, 0.0), np.zeros_like(t)])  # a step
+    traj = MagicMock(t=t, alpha=alpha, tau=np.zeros_like(alpha))
+    over = planner_jerk.limits_over(DriveLimits((2000.0, 2000.0), (1e4, 3e3)), traj)
+    assert [o["limit"] for o in over] == ["jerk_M1"]
+    assert over[0]["max"] == pytest.approx(1e5) and over[0]["ratio"] == pytest.approx(50.0)
+    assert over[0]["t_s"] == pytest.approx(0.05, abs=1e-4)
+    assert planner_jerk.limits_over(DriveLimits((1e6, 1e6), None), traj) == []
+    msg = planner_jerk.limits_message({"drive_limits_over": over})
+    assert "joint 1's jerk limit 2000 rad/s³" in msg and "50×" in msg
+    assert planner_jerk.limits_message({"drive_limits_over": None}) is None
+
+    held = run(Design(load_contour(REFERENCE_CONTOUR), Params.defaults()))
+    assert held.summary["within_drive_limits"] is True
+    assert held.summary["drive_limits_over"] is None
+    lifted = run(Design(load_contour(REFERENCE_CONTOUR), Params.defaults(**LIFTED)))
+    assert lifted.summary["within_drive_limits"] is None
+
+
+def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
+    summary = tmp_path / "s.json"
+    r = subprocess.run(
+        [sys.executable, "-m", "mmlib.cli", "run", str(ROOT / "assets/contours/star.svg"),
+         "--planner", "optimal", "--speed", "none", "--summary", str(summary)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    s = json.loads(summary.read_text())
+    assert s["status"] == "ok" and s["within_drive_limits"] is False
+    peaks = {"jerk": s["max_jerk_rad_s3"], "torque_rate": s["max_torque_rate_Nm_s"]}
+    for o in s["drive_limits_over"]:  # each the summary's own peak of that limit's column
+        kind, joint = o["limit"].rsplit("_M", 1)
+        assert o["max"] == pytest.approx(peaks[kind][int(joint) - 1], abs=0.1)
+        assert o["max"] > 1.01 * o["limit_value"]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: drive limits: ")

@@ -36,6 +36,7 @@ from mmlib.resources import DEFAULT_ROBOT_FILE
 from mmlib.result import WRITTEN, Status
 from mmlib.stages.elastic import elastic_note
 from mmlib.stages.job_order import Entries, Order
+from mmlib.stages.planner_jerk import limits_message
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -147,6 +148,8 @@ def run_command(args: argparse.Namespace) -> int:
     write(args.summary, summary_json(summary))
     if res.status is Status.TOLERANCE:
         print(f"warning: tolerance: {res.message}", file=sys.stderr)
+    if res.status in WRITTEN and (over := limits_message(res.summary)):  # written too
+        print(f"warning: drive limits: {over}", file=sys.stderr)
     if not args.quiet:
         notes = [*loaded, *res.notes]
         if res.slowdown is not None and res.path is not None:

@@ -36,6 +36,7 @@ from mmlib.pipeline import run
 from mmlib.resources import DEFAULT_ROBOT_FILE
 from mmlib.result import WRITTEN, Status
 from mmlib.stages.elastic import elastic_note
+from mmlib.stages.planner_jerk import limits_message
 from mmlib.stages.workspace import fitting_scale, geometry_problem, proposed_scale
 
 
@@ -176,6 +177,8 @@ def run_command(args: argparse.Namespace) -> int:
     elif not res.ok:
         name = Path(args.contour or args.design).name
         raise UsageError(f"{name}: {res.status}: {res.message}{scale_hint(design, robot)}")
+    if over := limits_message(res.summary):  # written too: the drive would see it
+        print(f"warning: drive limits: {over}", file=sys.stderr)
     if not args.quiet:
         said = list(notes)  # the loader's decisions (units, placement, paths left out)
         if res.slowdown is not None and res.plan is not None:

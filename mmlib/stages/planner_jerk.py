@@ -983,11 +983,17 @@ def drive_summary(macro: MacroParams, plan, traj) -> dict[str, object]:
         "binding_limit": None,
         "limits_cost_s": None,
         "unlimited_duration_s": None,
+        "within_drive_limits": None,
+        "drive_limits_over": None,
     }
     if traj is not None:
         jerk, rate = rate_peaks(traj.t, traj.alpha, traj.tau)
         out["max_jerk_rad_s3"] = [round(float(v), 1) for v in jerk]
         out["max_torque_rate_Nm_s"] = [round(float(v), 1) for v in rate]
+        if lim.active:
+            over = limits_over(lim, traj)
+            out["within_drive_limits"] = not over
+            out["drive_limits_over"] = over or None
     rep = getattr(plan, "drive", None) if plan is not None else None
     if rep is not None:
         out["binding_limit"] = rep.binding
@@ -997,6 +1003,56 @@ def drive_summary(macro: MacroParams, plan, traj) -> dict[str, object]:
 
 
 _COLUMNS = {"jerk": "alpha", "torque_rate": "tau"}
+# what the exported trajectory may show of a limit and still hold it: the rows are rounded
+# for the CSV, and a drive's own monitoring has a margin of this order
+_HOLD = 1.01
+_UNITS = {"jerk": "rad/s³", "torque_rate": "N·m/s"}
+
+
+def limits_over(limits: DriveLimits, traj) -> list[dict[str, float | str]]:
+    """The limits the trajectory's finite differences pass by more than _HOLD: for each, its
+    name, limit, largest rate, their ratio, the time there and the share of the motion over it
+    (empty when every limit holds). The planner holds the limits where the arm can move at all:
+    where the arm path's own rate at the slowest speed the replans keep (_FLOOR of the
+    unlimited plan's) passes a limit, the plan keeps that speed and this says so."""
+    out: list[dict[str, float | str]] = []
+    if len(traj.t) < 2:
+        return out
+    dt = np.diff(traj.t)
+    for name, lim in zip(_row_names(limits), _row_limits(limits), strict=True):
+        kind, joint = name.rsplit("_M", 1)
+        col = np.asarray(getattr(traj, _COLUMNS[kind]))[:, int(joint) - 1]
+        rate = np.abs(np.diff(col)) / dt
+        k = int(np.argmax(rate))
+        if rate[k] <= _HOLD * lim:
+            continue
+        share = float(np.sum(dt[rate > _HOLD * lim]) / (traj.t[-1] - traj.t[0]))
+        out.append({"limit": name, "limit_value": float(lim), "max": round(float(rate[k]), 1),
+                    "ratio": round(float(rate[k] / lim), 3),
+                    "t_s": round(float(traj.t[k]), 4), "share_of_time": round(share, 4)})  # fmt: skip
+    return out
+
+
+def limits_message(summary: dict) -> str | None:
+    """One line on the limits the exported trajectory passes (the summary's
+    ``drive_limits_over``), the worst first; None when it holds them."""
+    over = summary.get("drive_limits_over") or []
+    if not over:
+        return None
+    worst = max(over, key=lambda o: float(o["ratio"]))
+    kind, joint = str(worst["limit"]).rsplit("_M", 1)
+    unit = _UNITS[kind]
+    others = "" if len(over) == 1 else f" (and {len(over) - 1} more limit(s))"
+    return (
+        f"the exported trajectory passes joint {joint}'s {kind.replace('_', '-')} limit "
+        f"{worst['limit_value']:g} {unit}: {worst['max']:g} {unit} ({worst['ratio']:g}×) at "
+        f"t = {worst['t_s']:.3f} s, over it {100 * float(worst['share_of_time']):.1f} % of the "
+        f"time{others}, after {_ROUNDS} replans that slow the arm there down to "
+        f"{_FLOOR:.0%} of its speed without the limits: lower the speed, move knots away from "
+        "the tight curves, or raise the limit"
+    )
+
+
 _ROUNDS = 6  # replans at most, where the sampled trajectory shows more than the nodes
 _AIM = 0.98  # what a tightened interval aims at, as a share of the limit
 _FLOOR = 0.3  # the least share of a limit, and of the unlimited plan's speed, a replan keeps
