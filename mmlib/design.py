@@ -172,7 +172,7 @@ PARAMS: tuple[Spec, ...] = (
     Spec("planner", "Planner",
          "paper: the paper's constant-speed planner (eqs 17, 22, 23); optimal: time-optimal "
          "under the same torque limits", Planner, Planner.PAPER, flag="--planner",
-         group="planner", words=("constant speed (the paper)", "fastest under the torque limits")),
+         group="planner", words=("constant speed (the paper)", "fastest under the torque and drive limits")),
     Spec("timing", "Timing",
          "spot: the spot moves along the contour at the process speed (a smooth s ↔ S, the arm "
          "planned along it); paper: s ↔ S linear between knots as in the paper, the spot faster "
@@ -224,8 +224,8 @@ PARAMS: tuple[Spec, ...] = (
          "feedforward: the galvo's inverse model with the arm's error predicted over the period "
          "(default); interp: the paper's target interpolation within each arm period", MicroMode,
          MicroMode.FEEDFORWARD, flag="--micro-mode", group="scanner", applies=_split,
-         words=("the galvo's inverse model, arm error predicted",
-                "targets interpolated in each arm period (the paper)")),
+         words=("targets interpolated in each arm period (the paper)",
+                "the galvo's inverse model, arm error predicted")),  # MicroMode's order
     Spec("micro_period_s", "Scanner servo period (ms)",
          "the galvo controller's sample period; the arm's period must be a whole multiple of it",
          float, FromRobot("micro.period_s"), "s", 0.0, 0.1, lo_open=True, shown_unit="ms",

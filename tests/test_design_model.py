@@ -142,3 +142,14 @@ def test_the_command_line_plans_the_design_it_is_given(tmp_path, robot):
     out1 = tmp_path / "run.json"
     assert main(["run", "--design", str(f), "--quiet", "--summary", str(out1)]) == 0
     assert json.loads(out1.read_text())["n_knots"] == len(K2)
+
+
+def test_the_choices_words_follow_their_values():
+    """Each choice's plain words sit beside its own value (the enum's order, not the help
+    text's): the scanner command's two once swapped theirs."""
+    from mmlib.design import SPECS
+
+    spec = SPECS["micro_mode"]
+    assert "interpolated" in spec.choice_text("interp")
+    assert "inverse model" in spec.choice_text("feedforward")
+    assert "drive limits" in SPECS["planner"].choice_text("optimal")
