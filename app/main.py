@@ -169,10 +169,24 @@ class Designer:
         self.server.stop()
 
 
+def _port(text: str) -> int:
+    """A TCP port as typed: a whole number 0–65535 (argparse says the rest, exit 2); checked
+    here, since viser binds in a thread of its own whose failure would leave the process
+    waiting."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 0 to 65535, got {port}")
+    return port
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="mmdesigner", description="Macro-micro laser robot designer")
     ap.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1)")
-    ap.add_argument("--port", type=int, default=8080, help="port (default 8080; busy → next free)")
+    ap.add_argument("--port", type=_port, default=8080,
+                    help="port, 0 to 65535 (default 8080; busy → next free; 0: any free one)")  # fmt: skip
     args = ap.parse_args(argv)
     if not is_loopback(args.host):
         print(

@@ -71,3 +71,15 @@ def test_bad_port_is_a_usage_error(fake, capsys):
         am.main(["--port", "eighty"])
     assert e.value.code == 2
     assert fake.made == []
+
+
+@pytest.mark.parametrize("port", ["99999", "-1", "65536", "abc"])
+def test_a_port_out_of_range_is_refused_at_once(port, capsys):
+    """viser binds in a thread of its own, so a port it cannot bind would leave the process
+    waiting after a traceback: the command line refuses it first, exit 2, naming it."""
+    from mmdesigner.main import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--port", port])
+    assert exc.value.code == 2
+    assert port in capsys.readouterr().err
