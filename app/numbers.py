@@ -14,20 +14,35 @@ shows the number in the field.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from typing import Any
 
 from mmlib.errors import UserInputError
 
 NUMBER_HINT = "a number: 0.25, 2.5e-1, -3, 1.5e5; applied once you stop typing"
+# digits in groups of three after a comma and nothing else: a thousands separator as much as a
+# decimal comma, and reading one as the other changes a limit a thousandfold
+_GROUPED = re.compile(r"^[+-]?\d{1,3}(,\d{3})+$")
 
 
 def parse_number(text: str, what: str = "the value") -> float:
     """The finite number ``text`` holds (spaces, a leading "+", "," as the decimal point or
-    "−" as the minus sign allowed), or ValueError naming ``what`` and the text."""
-    t = text.strip().replace("−", "-").replace(",", ".").replace("_", "")
+    "−" as the minus sign allowed; "2,000", which could be two thousand, refused), or
+    ValueError naming ``what`` and the text."""
+    t = text.strip().replace("−", "-").replace("_", "")
     if not t:
         raise UserInputError(f"{what}: the field is empty (type a number)")
+    if _GROUPED.match(t):  # "2,000": two thousand written with a separator, or 2.0?
+        whole = t.replace(",", "")
+        if t.count(",") > 1:
+            raise UserInputError(f"{what}: type {t!r} without separators: {whole}")
+        dec = format_number(float(t.replace(",", ".")))
+        raise UserInputError(
+            f"{what}: {t!r} could be {whole} or {dec} (a comma is read as the decimal point): "
+            f"type {whole} or {dec}"
+        )
+    t = t.replace(",", ".")
     try:
         v = float(t)
     except ValueError:

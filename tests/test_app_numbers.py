@@ -26,3 +26,16 @@ def test_not_numbers_name_the_field_and_the_text(text):
 def test_format_reads_back(v):
     assert parse_number(format_number(v)) == pytest.approx(v, rel=1e-12)
     assert format_number(150000.0) == "150000" and format_number(0.53) == "0.53"
+
+
+@pytest.mark.parametrize(("text", "means"), [("2,000", "2000 or 2"), ("10,000", "10000 or 10"),
+                                             ("1,000,000", "1000000"), ("-1,500", "-1500")])  # fmt: skip
+def test_a_comma_before_three_digits_is_refused_as_ambiguous(text, means):
+    """ "2,000" pasted into a jerk limit is two thousand to one person and 2.0 to another:
+    read as a decimal comma it cut the limit a thousandfold without a word. It is refused,
+    naming both readings; a decimal comma that is not (0,4, 1,5, 2,5e3, 1,2345) still reads."""
+    with pytest.raises(ValueError, match="Jerk limits") as e:
+        parse_number(text, "Jerk limits (rad/s³) · joint 1")
+    assert means in str(e.value)
+    assert parse_number("0,4") == 0.4 and parse_number("2,5e3") == 2500.0
+    assert parse_number("1,2345") == 1.2345
