@@ -86,6 +86,17 @@ def test_bad_limits_exit_2_with_one_line():
     assert len(r.stderr.strip().splitlines()) == 1 and "jerk" in r.stderr
 
 
+def test_none_for_one_joint_says_that_none_is_for_both():
+    r = subprocess.run(
+        [sys.executable, "-m", "mmlib.cli", "run", str(REFERENCE_CONTOUR), "--jerk-limit",
+         "none,2000"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 2
+    (line,) = r.stderr.strip().splitlines()[-1:]
+    assert "'none' is for both joints at once (--jerk-limit none)" in line
+
+
 def test_design_files_carry_the_limits():
     from mmlib.io.design_file import from_json, to_json
 

@@ -72,6 +72,11 @@ def _parser(spec: Spec, old: bool = False):
                 raise argparse.ArgumentTypeError(
                     f"{spec.title} must be two numbers separated by a comma, got {text!r}"
                 )
+            if spec.none and any(c.strip().lower() in _none_words(spec) for c in cells):
+                raise argparse.ArgumentTypeError(
+                    f"{spec.title}: '{spec.none}' is for both joints at once "
+                    f"({spec.flag} {spec.none}), not one of them; got {text!r}"
+                )
             value: Any = tuple(_number(c, spec, old) for c in cells)
         else:
             value = _number(t, spec, old)
