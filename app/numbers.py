@@ -42,6 +42,11 @@ def parse_number(text: str, what: str = "the value") -> float:
             f"{what}: {t!r} could be {whole} or {dec} (a comma is read as the decimal point): "
             f"type {whole} or {dec}"
         )
+    if t.lower() in ("none", "off", "inf"):  # the command line's words for a lifted limit
+        raise UserInputError(
+            f"{what}: {t!r} is not a number here: a value that can be lifted has a “No …” box "
+            "under its field, which lifts it"
+        )
     t = t.replace(",", ".")
     try:
         v = float(t)

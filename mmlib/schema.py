@@ -116,17 +116,19 @@ class Spec:
         if self.kind is tuple:
             if isinstance(v, str) or not hasattr(v, "__len__") or len(v) != 2:
                 raise self.error(f"{self.title} must be two numbers, got {_short(v)}")
-            return tuple(self._number(x) for x in v)
+            # a pair is one value per joint: the message names the joint, as the designer's
+            # field does ("… · joint 2")
+            return tuple(self._number(x, f" · joint {i + 1}") for i, x in enumerate(v))
         return self._number(v)
 
-    def _number(self, v: Any) -> float:
+    def _number(self, v: Any, which: str = "") -> float:
         if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
-            raise self.error(f"{self.title} must be a number, got {_short(v)}")
+            raise self.error(f"{self.title}{which} must be a number, got {_short(v)}")
         x = float(v)
         low_bad = self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo)
         if not math.isfinite(x) or low_bad or (self.hi is not None and x > self.hi):
             got = f"{x * self.shown_scale:g}" if math.isfinite(x) else str(x)
-            raise self.error(f"{self.title} must lie in {self.range_text()}, got {got}")
+            raise self.error(f"{self.title}{which} must lie in {self.range_text()}, got {got}")
         return x
 
 

@@ -39,3 +39,9 @@ def test_a_comma_before_three_digits_is_refused_as_ambiguous(text, means):
     assert means in str(e.value)
     assert parse_number("0,4") == 0.4 and parse_number("2,5e3") == 2500.0
     assert parse_number("1,2345") == 1.2345
+
+
+def test_the_command_lines_none_typed_into_a_field_points_to_its_box():
+    with pytest.raises(ValueError, match="“No …” box") as e:
+        parse_number("none", "Jerk limits (rad/s³) · joint 1")
+    assert str(e.value).startswith("Jerk limits (rad/s³) · joint 1: 'none'")

@@ -153,3 +153,15 @@ def test_the_choices_words_follow_their_values():
     assert "interpolated" in spec.choice_text("interp")
     assert "inverse model" in spec.choice_text("feedforward")
     assert "drive limits" in SPECS["planner"].choice_text("optimal")
+
+
+def test_a_pair_out_of_range_names_its_joint():
+    """The message the designer and the command line show for one bad cell of a per-joint
+    pair names the joint, as the designer's field label does."""
+    import pytest
+
+    from mmlib.design import Params
+    from mmlib.errors import UserInputError
+
+    with pytest.raises(UserInputError, match=r"jerk limits · joint 2 must lie in .*got -5"):
+        Params.defaults(jerk_limit_rad_s3=(2000.0, -5.0))
