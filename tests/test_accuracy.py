@@ -39,5 +39,9 @@ def test_cli_warns_and_keeps_exit_status_zero(tmp_path, capsys):
     code = main(["run", REF, "--no-split", "--summary", str(out), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 0
-    assert len(err) == 1 and err[0].startswith("warning: tolerance: the simulated spot error")
-    assert json.loads(out.read_text())["status"] == "tolerance"
+    assert err[0].startswith("warning: tolerance: the simulated spot error")
+    s = json.loads(out.read_text())
+    assert s["status"] == "tolerance"
+    # the unsplit arm follows the corners: it passes the drive limits too, and says so
+    assert s["within_drive_limits"] is False
+    assert err[1:] == [err[1]] and err[1].startswith("warning: drive limits: ")
