@@ -431,7 +431,7 @@ PLACEMENT_SPECS: tuple[Spec, ...] = (
          "where the drawing's bounding-box centre goes in the arm's base frame; auto: the middle "
          "of the reach", tuple, None, "m", -MAX_OFFSET_M, MAX_OFFSET_M, none="auto",
          shown_unit="mm", shown_scale=1e3, step=1.0, flag="--offset-mm", flag_unit="mm",
-         flag_scale=1e3, group="placement"),
+         flag_scale=1e3, group="placement", parts=("x", "y")),
     Spec("rotation_deg", "Rotation (deg)",
          "the drawing's rotation about its centre, counter-clockwise", float, 0.0, "deg",
          -3600.0, 3600.0, shown_unit="deg", step=1.0, flag="--rotate-deg", group="placement"),

@@ -53,6 +53,7 @@ class Spec:
     group: str = "process"
     applies: Callable[[Any], bool] | None = None  # None: always
     words: tuple[str, ...] = ()  # a choice parameter: each choice in plain words, in enum order
+    parts: tuple[str, str] = ("joint 1", "joint 2")  # a pair's two values, as messages name them
     old_flag: str | None = None
     old_flag_unit: str | None = None
     old_flag_scale: float = 1.0
@@ -116,9 +117,8 @@ class Spec:
         if self.kind is tuple:
             if isinstance(v, str) or not hasattr(v, "__len__") or len(v) != 2:
                 raise self.error(f"{self.title} must be two numbers, got {_short(v)}")
-            # a pair is one value per joint: the message names the joint, as the designer's
-            # field does ("… · joint 2")
-            return tuple(self._number(x, f" · joint {i + 1}") for i, x in enumerate(v))
+            # the message names the value, as the designer's field does ("… · joint 2")
+            return tuple(self._number(x, f" · {p}") for p, x in zip(self.parts, v, strict=True))
         return self._number(v)
 
     def _number(self, v: Any, which: str = "") -> float:

@@ -391,7 +391,7 @@ def test_placement_rotation_and_validation():
     np.testing.assert_allclose(out, [[1.0, 4.0], [1.0, 2.0]], atol=1e-12)
     with pytest.raises(DesignError, match=r"scale must lie in \(0, 1e\+06\]"):
         Placement(scale=0.0)
-    with pytest.raises(DesignError, match="offset must lie in"):
+    with pytest.raises(DesignError, match="offset · x must lie in"):
         Placement(offset_m=(math.nan, 0.0))
 
 

@@ -58,7 +58,7 @@ def test_a_file_without_params_is_the_default_design():
         (lambda d: d["params"].update(micro_period_s=3e-4), "whole multiple"),
         (
             lambda d: d["params"].update(kp=["a", 1]),
-            "params: kp: position gains Kp must be a number",
+            "params: kp: position gains Kp · joint 1 must be a number",
         ),
         (
             lambda d: d["params"].update(alpha="x"),
