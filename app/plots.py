@@ -78,7 +78,7 @@ def log_axis(lo: float, hi: float) -> uplot.Axis:
 
 ERROR_FLOOR_MM = 1e-4  # 0.1 µm: the log scale's floor (an error of 0 is drawn there)
 MICRO_TITLE = "Micro offsets (planned) and field"  # (the browser tests find the chart by it)
-DEFLECTION_TITLE = "Arm deflection (elastic joints) and its part of the spot error"
+DEFLECTION_TITLE = "Elastic joints: deflection and spot error"
 MARK_INTERVAL_S = 0.125  # at most 8 marker updates per second while the animation plays
 
 
@@ -192,8 +192,10 @@ class PlotPanel:
         )
 
         # an elastic plant's: shown only when the simulated joints are elastic
+        # on a log axis: the deflection (about a millimetre) and the spot's share of it (tens of
+        # micrometres once the scanner compensates) both readable, as on the error chart
         self.deflection = gui.add_uplot(
-            data=(X_PLACEHOLDER,) + (np.zeros(2),) * 3,
+            data=(X_PLACEHOLDER,) + (np.full(2, ERROR_FLOOR_MM),) * 3,
             series=(
                 _series("t (s)", "black"),
                 _series("tip deflection (mm)", "#8c564b"),
@@ -201,7 +203,7 @@ class PlotPanel:
                 _series("spot error (mm)", "#1f77b4", width=1),
             ),
             title=DEFLECTION_TITLE,
-            scales=X_LINEAR,
+            scales=error_scales(decades(floor=ERROR_FLOOR_MM)),
             aspect=1.6,
             visible=False,
         )
@@ -248,7 +250,10 @@ class PlotPanel:
         if el is None:
             return
         ys = [el.tip_deflection_norm * 1e3, el.spot_shift_norm * 1e3, sim.err * 1e3]
-        fitted(self.deflection, decimate(sim.t, ys), X_LINEAR, self._ranges)
+        t, *curves = decimate(sim.t, ys)
+        curves = [np.maximum(c, ERROR_FLOOR_MM) for c in curves]  # 0 is drawn at the floor
+        y = decades(*curves, floor=ERROR_FLOOR_MM)
+        fitted(self.deflection, (t, *curves), error_scales(y), self._ranges)
 
     def mark(self, t_s: float, *, now: float | None = None, force: bool = False) -> bool:
         """Move the error chart's dot to time ``t_s``; throttled to ``MARK_INTERVAL_S`` unless
