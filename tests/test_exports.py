@@ -323,7 +323,7 @@ class _Tab:
 
 def test_export_panel_buttons_write_what_the_cli_writes(tmp_path):
     pytest.importorskip("rosbags")
-    from mmdesigner.panels.export import ExportPanel
+    from mmdesigner.panels.export import ExportPanel, download_stem
 
     res, c, robot = _ref()
     design = Design(c, Params.defaults(robot, xy2_protocol="sl2-100"))
@@ -332,9 +332,10 @@ def test_export_panel_buttons_write_what_the_cli_writes(tmp_path):
     panel.export_controller("xy2")
     panel.export_controller("mcap")
     files = panel.tab.client.files
-    f = read_stream(files["stream_sl2-100.xy2"])
+    stem = download_stem(design)  # named after the drawing, as the CSVs are
+    f = read_stream(files[f"{stem}_stream_sl2-100.xy2"])
     assert f.header["bits"] == 20 and f.header["protocol"] == "sl2-100"
-    (tmp_path / "t.mcap").write_bytes(files["trajectory.mcap"])
+    (tmp_path / "t.mcap").write_bytes(files[f"{stem}_trajectory.mcap"])
     got, _ = _read_mcap(tmp_path / "t.mcap")
     (_, jt), = got["/joint_trajectory"]  # fmt: skip
     assert len(jt.points) == len(joint_trajectory(res.traj.t, res.traj.theta, res.traj.omega,

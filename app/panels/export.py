@@ -132,8 +132,9 @@ class ExportPanel(Panel):
         params = tab.state.params
         ex = exports(columns(traj), sim_columns(sim), params, tab.robot, lengths)
         s = ex.summary
+        stem = download_stem(tab.state)  # named after the drawing, as the CSVs are
         if what == "xy2":
-            data, name = to_bytes(ex.stream), f"stream_{params.xy2_protocol.value}.xy2"
+            data, name = to_bytes(ex.stream), f"{stem}_stream_{params.xy2_protocol.value}.xy2"
             said = (f"{s['xy2_bits']}-bit codes every 10 µs; quantisation "
                     f"{s['xy2_quantization_mm'] * 1e3:.3f} µm; every contour marked within "
                     f"{s['marked_max_length_error_pct']:.3f} % of its length")  # fmt: skip
@@ -144,7 +145,7 @@ class ExportPanel(Panel):
                     ex.joints, tab.robot.controller.joint_names, traj.theta, traj.omega,
                     columns(traj)["power_rel"] * (traj.laser_on > 0.5), sim.t, sim.theta,
                     sim.spot, sim.target, sim.err, sim.theta_m_deg, sim.u_m))  # fmt: skip
-                data, name = path.read_bytes(), "trajectory.mcap"
+                data, name = path.read_bytes(), f"{stem}_trajectory.mcap"
             said = (f"{s['controller_points']} points every {s['controller_period_ms']:g} ms; "
                     f"{s['interpolation']} interpolation adds "
                     f"{s['controller_added_error_mm'] * 1e3:.3f} µm to the spot")  # fmt: skip
