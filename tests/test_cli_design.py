@@ -177,3 +177,18 @@ def test_a_negative_offset_runs_from_the_command_line(tmp_path, capsys):
     args = ["run", str(svg), "--speed", "0.2", "--offset-mm", "-300,900", "--summary", str(s)]
     assert main([*args, "--quiet"]) == 0, capsys.readouterr().err
     assert json.loads(s.read_text())["path_length_m"] == pytest.approx(0.16, rel=1e-3)
+
+
+def test_a_switchs_help_says_whether_the_switch_is_in_effect_by_default(capsys):
+    """'--no-split … (default: true)' read as if the flag were on: a switch's default is said
+    as the flag's own state."""
+    import pytest
+
+    from mmlib.cli.main import main
+
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default: true)" not in text and "(default: false)" not in text
+    after = text.split("--no-split ", 1)[1]  # the option's own entry (usage has "[--no-split]")
+    assert after.split("--split", 1)[0].rstrip().endswith("(default: this flag off)")

@@ -114,6 +114,18 @@ class _Deprecated(argparse.Action):
         setattr(namespace, self.dest, values)
 
 
+def _bool_help(spec: Spec, negative: bool) -> str:
+    """A switch's help with its default said as the switch's effect: "--no-split" on a design
+    that splits by default reads "(default: off, the arm splits)"; a bare "(default: true)"
+    after it read as if the flag were on."""
+    default = spec.default if not hasattr(spec.default, "path") else None
+    if default is None or not isinstance(default, bool):
+        return _help(spec, spec.default)
+    used = default is not negative  # the flag's effect is what the design does by default
+    text = "on" if used else "off"
+    return f"{spec.help} (default: this flag {text})".replace("%", "%%")
+
+
 def _help(spec: Spec, default: Any) -> str:
     shown = spec.shown(default) if not hasattr(default, "path") else "the robot file's"
     if spec.flag_unit is not None and spec.flag_unit != spec.shown_unit and default is not None:
@@ -128,7 +140,7 @@ def add_flag(p: argparse.ArgumentParser, spec: Spec) -> None:
     if spec.kind is bool:
         negative = spec.flag.startswith("--no-")
         p.add_argument(spec.flag, action="store_const", const=not negative,
-                       help=_help(spec, spec.default), **kw)  # fmt: skip
+                       help=_bool_help(spec, negative), **kw)  # fmt: skip
         return
     if isinstance(spec.kind, type) and issubclass(spec.kind, StrEnum):
         p.add_argument(spec.flag, choices=spec.choices, help=_help(spec, spec.default), **kw)
