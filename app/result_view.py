@@ -301,7 +301,8 @@ def summary_markdown(s: dict, baseline: Any | None) -> str:
         ("duration (s)", s.get("duration_s")),
         ("path length (m)", s.get("path_length_m")),
         ("speed cap (m/s)", s.get("speed_cap_m_s") if s.get("speed_cap_m_s") else "none"),
-        ("constant speed (m/s)", s.get("v_const_m_s")),
+        # the paper's planner runs at one level; the time-optimal one at none
+        ("constant speed (m/s)", s.get("v_const_m_s") if s.get("planner") != "optimal" else None),
         ("max micro offset (mm)", s.get("max_micro_offset_mm")),
         ("field limit (mm)", s.get("field_limit_mm")),
         ("max abs τ (N·m)", s.get("max_abs_tau_Nm")),

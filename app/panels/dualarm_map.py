@@ -48,7 +48,7 @@ class DualArmMapPanel(DualArmPanel):
     def build_chart(self) -> None:
         """The chart's folder, with a hint until the first map (built in the Plots tab)."""
         gui = self.tab.client.gui
-        self.map_folder = gui.add_folder("Stiffness limit K_max(T) of the sampled loop")
+        self.map_folder = gui.add_folder("Stiffness limit K_max(T)")  # one line in the panel
         with self.map_folder:
             self.map_hint = gui.add_markdown("press **Compute K_max(T)** in the Dual arm tab")
 
