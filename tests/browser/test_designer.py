@@ -265,12 +265,14 @@ def test_export_mcap_and_scan_head_stream(page):
     from mmlib.io.xy2_file import read_stream
 
     d = download(page, "Export scan head stream")
-    assert d.suggested_filename == "paper_fig2_stream_xy2-100.xy2"
+    # named after the drawing in force, as the CSVs are (the tests before this one load some)
+    stem = d.suggested_filename.removesuffix("_stream_xy2-100.xy2")
+    assert stem and stem != d.suggested_filename
     f = read_stream(Path(d.path()).read_bytes())
     assert f.header["bits"] == 16 and f.header["tick_s"] == 1e-5
     assert f.records["gate"].max() == 1 and len(f.records) > 1000
     m = download(page, "Export MCAP (ROS 2)")
-    assert m.suggested_filename == "paper_fig2_trajectory.mcap"
+    assert m.suggested_filename == f"{stem}_trajectory.mcap"
     with open(m.path(), "rb") as fh:
         topics = {ch.topic: dec for _s, ch, _m, dec in
                   make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()}  # fmt: skip
