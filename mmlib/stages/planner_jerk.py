@@ -37,7 +37,7 @@ import dataclasses
 import importlib
 import importlib.util
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -894,11 +894,16 @@ def _on_grid(plan, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     differ: a moved knot changes the length a little); S̈ of a second-order plan from Ṡ²."""
     x = np.asarray(plan.x, dtype=float)
     u = _node_sdd(np.asarray(plan.S), x) if plan.sdd_node is None else np.asarray(plan.sdd_node)
-    S0 = np.asarray(plan.S, dtype=float)
+    return _regrid(plan.S, x, S), _regrid(plan.S, u, S)
+
+
+def _regrid(S0, values: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """Node values on the grid S0 at the nodes S, by the share of the path's length (the
+    values themselves where the grids agree)."""
+    S0 = np.asarray(S0, dtype=float)
     if len(S0) == len(S) and np.allclose(S0, S, rtol=0.0, atol=1e-12):
-        return x, u
-    at = S / S[-1] * S0[-1]
-    return np.interp(at, S0, x), np.interp(at, S0, u)
+        return np.asarray(values, dtype=float)
+    return np.interp(S / S[-1] * S0[-1], S0, values)
 
 
 def _warm_centre(prior, prob: _Problem) -> np.ndarray:
@@ -909,10 +914,10 @@ def _warm_centre(prior, prob: _Problem) -> np.ndarray:
     benchmark's eight replans 311 iterations in their first solves against 367, and 0.13 %
     from the cold plan on average against 0.21 %)."""
     basis = prior.drive.basis
-    x = _on_grid(prior, prob.S)[0]
     if basis is not None and basis.x_ref is not None and len(basis.x_ref) == len(prob.S):
-        S0 = np.asarray(prior.S, dtype=float)
-        x = np.interp(prob.S / prob.S[-1] * S0[-1], S0, basis.x_ref)
+        x = _regrid(prior.S, basis.x_ref, prob.S)
+    else:
+        x = _on_grid(prior, prob.S)[0]
     return np.minimum(x, prob.x_hi)
 
 
@@ -1009,6 +1014,16 @@ _HOLD = 1.01
 _UNITS = {"jerk": "rad/s³", "torque_rate": "N·m/s"}
 
 
+def _rates(limits: DriveLimits, traj) -> Iterator[tuple[str, float, np.ndarray]]:
+    """Each rate row's name, limit and |rate| between the trajectory's rows (what a drive
+    sees of it: |Δα/Δt| for a jerk limit, |Δτ/Δt| for a torque-rate one)."""
+    dt = np.diff(traj.t)
+    for name, lim in zip(_row_names(limits), _row_limits(limits), strict=True):
+        kind, joint = name.rsplit("_M", 1)
+        col = np.asarray(getattr(traj, _COLUMNS[kind]))[:, int(joint) - 1]
+        yield name, float(lim), np.abs(np.diff(col)) / dt
+
+
 def limits_over(limits: DriveLimits, traj) -> list[dict[str, float | str]]:
     """The limits the trajectory's finite differences pass by more than _HOLD: for each, its
     name, limit, largest rate, their ratio, the time there and the share of the motion over it
@@ -1019,10 +1034,7 @@ def limits_over(limits: DriveLimits, traj) -> list[dict[str, float | str]]:
     if len(traj.t) < 2:
         return out
     dt = np.diff(traj.t)
-    for name, lim in zip(_row_names(limits), _row_limits(limits), strict=True):
-        kind, joint = name.rsplit("_M", 1)
-        col = np.asarray(getattr(traj, _COLUMNS[kind]))[:, int(joint) - 1]
-        rate = np.abs(np.diff(col)) / dt
+    for name, lim, rate in _rates(limits, traj):
         k = int(np.argmax(rate))
         if rate[k] <= _HOLD * lim:
             continue
@@ -1068,17 +1080,13 @@ def overshoot(plan, traj) -> tuple[np.ndarray, np.ndarray] | None:
     rep = plan.drive
     if rep is None or traj is None or len(traj.t) < 2:
         return None
-    names, lims = _row_names(rep.limits), _row_limits(rep.limits)
-    dt = np.diff(traj.t)
     tm = 0.5 * (traj.t[1:] + traj.t[:-1])
     n = len(plan.S) - 1
     k = np.clip(np.searchsorted(plan.t, tm, side="right") - 1, 0, n - 1)
     share = rep.share.copy()
     speed = np.ones(n)
-    for j, name in enumerate(names):
-        kind, joint = name.rsplit("_M", 1)
-        col = getattr(traj, _COLUMNS[kind])[:, int(joint) - 1]
-        ratio = np.abs(np.diff(col)) / dt / lims[j]
+    for j, (_name, lim, rate) in enumerate(_rates(rep.limits, traj)):
+        ratio = rate / lim
         bad = ratio > 1.0
         if not np.any(bad):
             continue
