@@ -496,10 +496,8 @@ def test_a_replan_after_a_small_change_is_one_small_program_from_the_last_plan(m
         assert all(v <= 1.0 + 1e-6 for v in warm.drive.peak_ratio.values())
 
 
-def test_a_replan_after_a_large_change_is_planned_cold():
-    """A warm replan's one program climbs 3 % of Ṡ² at most and freezes Ṡ at the last plan's:
-    after the jerk limits are lifted (the plan may go much faster) or halved (much slower) the
-    replan is the cold sequence's plan, not a program stuck near the last one."""
+def _closed_square():
+    """The closed square's path dynamics at 2 mm, its torque-only plan and no speed cap."""
     c = load_contour(ROOT / "assets/contours/closed_square.csv")
     p = Params.defaults(**TARGET)
     robot = p.robot(RobotParams())
@@ -507,6 +505,14 @@ def test_a_replan_after_a_large_change_is_planned_cold():
     pd, _s, _m = path_dynamics(spline, robot.macro, 2e-3)
     cap = np.full(pd.n + 1, np.inf)
     base = plan_optimal(pd, None)
+    return pd, base, cap
+
+
+def test_a_replan_after_a_large_change_is_planned_cold():
+    """A warm replan's one program climbs 3 % of Ṡ² at most and freezes Ṡ at the last plan's:
+    after the jerk limits are lifted (the plan may go much faster) or halved (much slower) the
+    replan is the cold sequence's plan, not a program stuck near the last one."""
+    pd, base, cap = _closed_square()
     last = with_limits(pd, base, DriveLimits(*TARGET.values()), cap)
     for new in (DriveLimits(None, (1e4, 3e3)), DriveLimits((1000.0, 1000.0), (1e4, 3e3))):
         warm = with_limits(pd, base, new, cap, prior=last)
@@ -521,13 +527,7 @@ def test_a_warm_replan_is_the_program_that_left_the_basis_with_the_change_in_it(
     """The basis a plan carries names the x̄ its program froze Ṡ at, and a warm replan solves
     that program with the change in it: with no change at all it gives the same plan again
     (not one more step of the sequence), so replanning an unchanged design is a no-op."""
-    c = load_contour(ROOT / "assets/contours/closed_square.csv")
-    p = Params.defaults(**TARGET)
-    robot = p.robot(RobotParams())
-    spline, _ = make_split(Design(c, p), robot)
-    pd, _s, _m = path_dynamics(spline, robot.macro, 2e-3)
-    cap = np.full(pd.n + 1, np.inf)
-    base = plan_optimal(pd, None)
+    pd, base, cap = _closed_square()
     limits = DriveLimits(*TARGET.values())
     cold = with_limits(pd, base, limits, cap)
     assert cold.drive.basis.x_ref is not None and len(cold.drive.basis.x_ref) == pd.n + 1
