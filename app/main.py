@@ -131,6 +131,14 @@ class Designer:
         cid = client.client_id
         with self._lock:
             self._opening.add(cid)
+        # viser runs this handler on its thread pool and the disconnect handler on its event
+        # loop: a tab closed at once can be gone before this starts, and its session would be
+        # built for nobody and never closed. (Gone after this check: the disconnect handler
+        # takes the registration, below.)
+        if cid not in self.server.get_clients():
+            with self._lock:
+                self._opening.discard(cid)
+            return
         try:
             s = Session(client, self.robot, max_upload_bytes=self.max_upload_bytes)
         except Exception:

@@ -310,3 +310,21 @@ def test_an_internal_error_is_said_to_be_one_not_bad_input(server, monkeypatch):
         )
     finally:
         b.close()
+
+
+def test_a_tab_gone_before_its_connect_handler_runs_gets_no_session():
+    """viser runs the connect handler on its thread pool but the (async) disconnect handler on
+    its event loop: a tab closed at once can be gone before its connect handler starts. Its
+    session is not built (it was built for nobody and never closed: one in twenty tabs of the
+    test above, now and then, on a busy machine)."""
+    import asyncio
+    from types import SimpleNamespace
+
+    d = Designer("127.0.0.1", 0)
+    try:
+        gone = SimpleNamespace(client_id=10**6)  # never connected, or already disconnected
+        asyncio.run(d._disconnect(gone))
+        d._connect(gone)
+        assert d.sessions == {} and d._opening == set()
+    finally:
+        d.stop()
