@@ -233,7 +233,9 @@ def test_an_upload_before_the_saved_design_arrives_wins_and_is_saved(server, rob
     """The browser answers the saved-design question late (a busy page); the person uploaded a
     drawing meanwhile: the upload stays in force, and it is what the browser keeps."""
     old = default_design(robot, Params.defaults(robot))
-    b, tab = new_tab(server, storage={SAVED_KEY: design_file.to_json(old)}, answer_after_s=2.0)
+    # late enough that the tab is built and the upload made first on a loaded machine (2 s
+    # was not, once, in CI's first minute)
+    b, tab = new_tab(server, storage={SAVED_KEY: design_file.to_json(old)}, answer_after_s=8.0)
     try:
         assert not tab._restoring.is_set()
         tab.contour_panel.load_file("star.svg", STAR_SVG)  # right after the page shows
