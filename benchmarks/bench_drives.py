@@ -189,17 +189,18 @@ def lower_bound(pd, limits: DriveLimits, v_top: float, steps: int = 120) -> floa
     return plan_optimal(pd, None, extra_limit=node**2).duration
 
 
-_CONVERGED = (math.inf,) * 3 + (0.0,) + (0.03,) * 4 + (0.01,) * 6 + (0.003,) * 6 + (0.001,) * 7
+_CONVERGED = 40  # programs
 
 
 def converged(pd, base, limits: DriveLimits, cap: np.ndarray) -> float:
-    """The planner's sequence of programs run on to convergence (trust regions down to 0.1 %)."""
-    saved = planner_jerk._DELTAS, planner_jerk._STOP
-    planner_jerk._DELTAS, planner_jerk._STOP = _CONVERGED, 1e-7
+    """The planner's sequence of programs run on to convergence (up to 40 programs, until the
+    duration changes by under 1e-7)."""
+    saved = planner_jerk._PROGRAMS, planner_jerk._STOP
+    planner_jerk._PROGRAMS, planner_jerk._STOP = _CONVERGED, 1e-7
     try:
         return with_limits(pd, base, limits, cap).duration
     finally:
-        planner_jerk._DELTAS, planner_jerk._STOP = saved
+        planner_jerk._PROGRAMS, planner_jerk._STOP = saved
 
 
 def median_times(fn, repeat: int) -> tuple[float, float, object]:

@@ -229,30 +229,32 @@ def test_a_job_holds_the_limits_where_its_pieces_join(tmp_path):
 # --- the cross-check -------------------------------------------------------------------------------
 def highs_fine(pd, limits: DriveLimits, S_ref, x_ref, x_cap: float, rounds: int = 1) -> float:
     """The duration of the same discretised problem on ``pd``'s (finer) grid, written out here
-    and solved by HiGHS (:func:`highs_fine_once`), the rate rows linearised about ``x_ref`` (on
-    grid S_ref); with ``rounds`` > 1 linearised again about the mean of the last linearisation
-    point and the last answer, so that the answer is the fine problem's own fixed point rather
-    than the coarse plan's neighbour."""
+    and solved by HiGHS (:func:`highs_fine_once`), the rate rows' tangents taken about
+    ``x_ref`` (on grid S_ref); with ``rounds`` > 1 taken again about the last answer, so that
+    the answer is the fine problem's own fixed point (a KKT point of it) rather than the
+    coarse plan's neighbour."""
     x_at = np.interp(np.asarray(pd.S), S_ref, x_ref)
     t = math.inf
     for _ in range(rounds):
-        t, x = highs_fine_once(pd, limits, np.asarray(pd.S), x_at, x_cap)
-        x_at = 0.5 * (x_at + x)
+        t, x_at = highs_fine_once(pd, limits, np.asarray(pd.S), x_at, x_cap)
     return t
 
 
 def highs_fine_once(pd, limits: DriveLimits, S_ref, x_ref, x_cap: float):
     """The same discretised problem on ``pd``'s (finer) grid, written out here and solved by
-    HiGHS in one linear program, the rate rows linearised about ``x_ref`` (on grid S_ref): node
-    x and S̈ (u), x_k+1 − x_k = (u_k + u_k+1) ΔS (3/2 on the moving node of a rest interval),
-    |τ| ≤ τmax at the nodes, |Ṡ (P d + Q u + R x + Z)| ≤ L at both ends of every interval.
+    HiGHS in one linear program about ``x_ref`` (on grid S_ref): node x and S̈ (u),
+    x_k+1 − x_k = (u_k + u_k+1) ΔS (3/2 on the moving node of a rest interval), |τ| ≤ τmax at
+    the nodes, |Ṡ (P d + Q u + R x + Z)| ≤ L at both ends of every interval with L / Ṡ
+    replaced by its tangent in x at x_ref (the rows ±(…) + L x / (2 v³) ≤ 3/2 L / v, v the
+    reference Ṡ), minimising the duration's first-order change about x_ref.
     Returns its duration and x."""
     names, P, Q, R, Z, L = rate_rows(pd, limits)
     S = np.asarray(pd.S)
     n = len(S) - 1
     N1 = n + 1
     h = np.diff(S)
-    v = np.sqrt(np.maximum(np.interp(S, S_ref, x_ref), 0.0))
+    x_at = np.maximum(np.interp(S, S_ref, x_ref), 0.0)
+    v = np.sqrt(np.maximum(x_at, 1e-4 * float(np.max(x_at))))  # a tangent's x̂, off zero
     eq: list[tuple[int, int, float]] = []  # (row, column, value) triples
     ub: list[tuple[int, int, float]] = []
     b_eq: list[float] = []
@@ -276,15 +278,17 @@ def highs_fine_once(pd, limits: DriveLimits, S_ref, x_ref, x_cap: float):
             vm = v[1] if k == 0 else (v[n - 1] if k == n - 1 else v[m])
             if vm <= 1e-9:
                 continue
+            mv = 1 if k == 0 else (n - 1 if k == n - 1 else m)  # the node whose Ṡ it has
             for j in range(len(names)):
                 p = P[m, j] / (f * h[k])
                 live = 0.0 if rest else 1.0
                 q, rr, z = (c[k, m - k, j] * live for c in (Q, R, Z))
                 e = [(N1 + k + 1, p), (N1 + k, -p), (N1 + m, q), (m, rr)]
-                add(ub, e)
-                b_ub.append(L[j] / vm - z)
-                add(ub, e, -1.0)
-                b_ub.append(L[j] / vm + z)
+                slope = (mv, L[j] / (2.0 * vm**3))
+                add(ub, [*e, slope])
+                b_ub.append(1.5 * L[j] / vm - z)
+                add(ub, [(i, -val) for i, val in e] + [slope])
+                b_ub.append(1.5 * L[j] / vm + z)
     for k in range(N1):
         for i in range(2):
             e = [(N1 + k, pd.a[k, i]), (k, pd.b[k, i])]
@@ -306,8 +310,13 @@ def highs_fine_once(pd, limits: DriveLimits, S_ref, x_ref, x_cap: float):
     bounds = [(0.0, x_cap)] * N1 + [(None, None)] * N1
     bounds[0] = bounds[n] = (0.0, 0.0)
     bounds[N1] = bounds[N1 + n] = (0.0, 0.0)
+    sv = np.sqrt(np.maximum(v**2, 1e-2 * float(np.max(v**2))))  # −∂T/∂x, T = Σ 2h / (√x + √x')
+    dt = h / (sv[:-1] + sv[1:]) ** 2
+    weight = np.zeros(N1)
+    weight[:-1] += dt / sv[:-1]
+    weight[1:] += dt / sv[1:]
     res = linprog(
-        np.concatenate([-np.ones(N1), np.zeros(N1)]),
+        np.concatenate([-weight / np.max(weight), np.zeros(N1)]),
         A_ub=matrix(ub, len(b_ub)), b_ub=np.array(b_ub),
         A_eq=matrix(eq, len(b_eq)), b_eq=np.array(b_eq),
         bounds=bounds, method="highs",
@@ -356,6 +365,117 @@ def test_the_third_order_plan_reaches_the_fine_problems_fixed_point_on_the_star(
     assert plan.ok and plan.drive is not None
     other = highs_fine(fine, limits, coarse.S, plan.x, 1e6, rounds=5)
     assert plan.duration == pytest.approx(other, rel=0.02)
+
+
+def nlp_rows(pd, limits: DriveLimits, share: np.ndarray):
+    """The discretised problem of :func:`highs_fine_once` with Ṡ exact: the rate rows
+    √x_m (A z + z0) (m the node whose Ṡ the row has; z = x, u) within ±L, the linear rows
+    (x_k+1 − x_k = (w u_k + w' u_k+1) ΔS, the torques, x ≥ 0 between the nodes) as E z = 0
+    and G z ≤ g. Returns (A, z0, m, L, E, G, g)."""
+    names, P, Q, R, Z, L = rate_rows(pd, limits)
+    S = np.asarray(pd.S)
+    n, N1, h = len(S) - 1, len(S), np.diff(S)
+    A, z0, mi, lim, E, G, g = [], [], [], [], [], [], []
+    for k in range(n):
+        wl, wr, f = h[k], h[k], 1.0
+        if k == 0:
+            wl, wr, f = 0.0, 1.5 * h[k], 3.0
+        if k == n - 1:
+            wl, wr, f = 1.5 * h[k], 0.0, 3.0
+        e = np.zeros(2 * N1)
+        e[[k + 1, k, N1 + k, N1 + k + 1]] = 1.0, -1.0, -wl, -wr
+        E.append(e)
+        for m in (k, k + 1):
+            rest = (k == 0 and m == 0) or (k == n - 1 and m == n)
+            for j in range(len(names)):
+                row = np.zeros(2 * N1)
+                row[N1 + k + 1] += P[m, j] / (f * h[k])
+                row[N1 + k] -= P[m, j] / (f * h[k])
+                if not rest:
+                    row[N1 + m] += Q[k, m - k, j]
+                    row[m] += R[k, m - k, j]
+                A.append(row)
+                z0.append(0.0 if rest else Z[k, m - k, j])
+                mi.append(1 if k == 0 else (n - 1 if k == n - 1 else m))
+                lim.append(L[j] * share[k, j])
+    for k in range(N1):
+        for i in range(2):
+            row = np.zeros(2 * N1)
+            row[N1 + k], row[k] = pd.a[k, i], pd.b[k, i]
+            G += [row, -row]
+            g += [pd.tau_max[i] - pd.c[k, i], pd.tau_max[i] + pd.c[k, i]]
+    for k in range(n):
+        for a, b, w in ((k, N1 + k, h[k]), (k + 1, N1 + k + 1, -h[k])):
+            row = np.zeros(2 * N1)
+            row[a], row[b] = -1.0, -w
+            G.append(row)
+            g.append(0.0)
+    arr = np.array
+    return arr(A), arr(z0), arr(mi), arr(lim), arr(E), arr(G), arr(g)
+
+
+def slsqp_duration(pd, limits: DriveLimits, share: np.ndarray, x0, u0) -> float:
+    """The duration SLSQP (scipy) reaches on the problem of :func:`nlp_rows`, minimising
+    Σ 2 ΔS / (√x_k + √x_k+1) from (x0, u0), the rows exact."""
+    from scipy import optimize
+
+    A, z0, mi, lim, E, G, g = nlp_rows(pd, limits, share)
+    S = np.asarray(pd.S)
+    n, N1, h = len(S) - 1, len(S), np.diff(S)
+
+    def duration(z):
+        s = np.sqrt(np.maximum(z[:N1], 1e-12))
+        return float(np.sum(2.0 * h / (s[:-1] + s[1:])))
+
+    def duration_grad(z):
+        s = np.sqrt(np.maximum(z[:N1], 1e-12))
+        d = 2.0 * h / (s[:-1] + s[1:]) ** 2
+        out = np.zeros(2 * N1)
+        out[:n] -= d / (2.0 * s[:-1])
+        out[1:N1] -= d / (2.0 * s[1:])
+        return out
+
+    def rows(z):
+        s = np.sqrt(np.maximum(z[:N1], 1e-12))[mi]
+        v = s * (A @ z + z0)
+        return np.concatenate([lim - v, lim + v, g - G @ z])
+
+    def rows_jac(z):
+        s = np.sqrt(np.maximum(z[:N1], 1e-12))[mi]
+        J = s[:, None] * A
+        J[np.arange(len(mi)), mi] += (A @ z + z0) / (2.0 * s)
+        return np.vstack([-J, J, -G])
+
+    bounds = [(0.0, None)] * N1 + [(None, None)] * N1
+    for i in (0, n, N1, N1 + n):
+        bounds[i] = (0.0, 0.0)
+    res = optimize.minimize(duration, np.concatenate([x0, u0]), jac=duration_grad, method="SLSQP",
+                   bounds=bounds, options={"maxiter": 400, "ftol": 1e-12},
+                   constraints=[{"type": "ineq", "fun": rows, "jac": rows_jac},
+                                {"type": "eq", "fun": lambda z: E @ z, "jac": lambda z: E}])  # fmt: skip
+    z = res.x
+    assert np.min(rows(z)) > -1e-6 * np.max(lim), f"SLSQP ended outside the rows: {res.message}"
+    from mmlib.stages.planner_jerk import node_times
+
+    return float(node_times(S, np.maximum(z[:N1], 0.0), z[N1:])[-1])
+
+
+def test_the_third_order_plan_is_a_local_optimum_of_the_exact_nonlinear_problem():
+    """The programs' rows are tangents of the true ones, so the plan they settle on is a
+    KKT point of the nonlinear problem, not only a fixed point of frozen speeds: SLSQP on the
+    same discretisation with Ṡ exact, minimising the duration from the plan, gains under
+    0.3 % (frozen speeds instead stopped 2 % short of it on this star, at 120 points)."""
+    c = load_contour(ROOT / "assets/contours/star.svg")
+    p = Params.defaults(**TARGET)
+    robot = p.robot(RobotParams())
+    spline, _ = make_split(Design(c, p), robot)
+    pd, _s, _m = path_dynamics(spline, robot.macro, spline.length / 100)
+    limits = DriveLimits(*TARGET.values())
+    plan = with_limits(pd, plan_optimal(pd, None), limits, np.full(pd.n + 1, np.inf))
+    assert plan.ok and plan.drive is not None and plan.sdd_node is not None
+    other = slsqp_duration(pd, limits, plan.drive.share, plan.x, plan.sdd_node)
+    assert other <= plan.duration * (1.0 + 1e-6)  # SLSQP keeps or improves what it starts from
+    assert plan.duration <= 1.003 * other, (plan.duration, other)
 
 
 def test_a_run_is_cancelled_between_the_programs(monkeypatch):

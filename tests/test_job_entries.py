@@ -142,19 +142,31 @@ OCTAGON_MM = [[1006.6, 22.45], [1003.77, 29.26], [996.95, 32.09], [990.14, 29.26
               [987.31, 22.45], [990.14, 15.63], [996.95, 12.8], [1003.77, 15.63]]  # fmt: skip
 
 
-def test_a_small_contour_slowed_by_the_jobs_knots_gets_its_own(robot, monkeypatch):
+def test_a_small_contour_slowed_by_the_jobs_knots_is_tried_with_its_own(robot, monkeypatch):
     """A contour narrower than the field keeps the knots of the job's path, which fall on its
     corners by chance: this 15 mm heptagon (three parts of the benchmark's 15–25 mm sheet, as
-    drawn) was marked at 0.442 m/s with them. Tried with its own design's knots placed from
-    where the job enters it, kept because the job gets shorter: 0.53 m/s."""
+    drawn) is marked at 0.441 m/s with them, at 0.53 m/s with its own design's knots placed
+    from where the job enters it. The job keeps the knots that make it shorter once both plans
+    are held to the drive limits on their sampled trajectories (here the job's: the heptagon's
+    own knots plan faster, but their plan passes the limits between its nodes, and held it is
+    the longer job)."""
     cs = [Contour(np.array(p) / 1e3, closed=True) for p in (L_PART_MM, HEPTAGON_MM, OCTAGON_MM)]
     p = Params.defaults(robot)
     got = plan_job(cs, p, robot, order="drawn", entries="drawn")
-    monkeypatch.setattr(job._Job, "_better_knots", lambda self, lay, plan: (lay, plan))
+
+    def own(self, lay, plan):
+        trial = self._layout(lay.jp, frozenset({1}))
+        return trial, self._planned(trial), None
+
+    monkeypatch.setattr(job._Job, "_better_knots", lambda self, lay, plan: (lay, plan, None))
     kept = plan_job(cs, p, robot, order="drawn", entries="drawn")
+    monkeypatch.setattr(job._Job, "_better_knots", own)
+    theirs = plan_job(cs, p, robot, order="drawn", entries="drawn")
     assert kept.levels[1] < 0.45  # (else this shows nothing)
-    assert got.levels == pytest.approx([V] * 3)
-    assert got.summary["duration_s"] < kept.summary["duration_s"] - 0.01
+    assert theirs.levels == pytest.approx([V] * 3)
+    durations = sorted(r.summary["duration_s"] for r in (kept, theirs))
+    assert durations[0] < durations[1] - 0.01  # the choice matters
+    assert got.summary["duration_s"] == pytest.approx(durations[0], rel=1e-9)
 
 
 def test_a_job_without_its_part_by_part_baseline_still_reports(tmp_path, monkeypatch, capsys):

@@ -614,26 +614,60 @@ class _Job:
             return self.result("infeasible", plan.message, path=lay.jp, plan=plan)
         return plan
 
-    def _better_knots(self, lay: _Layout, plan: PlanResult) -> tuple[_Layout, PlanResult]:
+    def _better_knots(self, lay: _Layout, plan: PlanResult) -> tuple[_Layout, PlanResult, Any]:
         """The layout with each slow contour (marked below the process speed) given the knots
         its own one-contour design places from where the job enters it, kept when the job gets
-        shorter. A closed contour's automatic knots depend on where it starts, and eq 17's
-        bound at its features depends on the knots: knots placed from its drawn start, or P's
-        knots on a contour narrower than the field, can fall on its corners and slow it down.
-        It costs one more layout and plan, only for jobs with a slow contour; the slow ones are
-        tried together."""
+        shorter once both plans are held to the drive limits on their sampled trajectories
+        (the plans alone can rank them the other way: a plan that passes the limits between
+        its nodes is replanned slower). A closed contour's automatic knots depend on where it
+        starts, and eq 17's bound at its features depends on the knots: knots placed from its
+        drawn start, or P's knots on a contour narrower than the field, can fall on its
+        corners and slow it down. It costs one more layout and plan, only for jobs with a slow
+        contour; the slow ones are tried together. The third item: the chosen plan held
+        (:meth:`_held`) where both were, else None."""
         caps2 = self.caps2(lay.jp)[lay.jp.on]
         if not np.any(np.isfinite(caps2)):
-            return lay, plan
+            return lay, plan, None
         low = lay.levels2 < caps2 * (1.0 - SLOW_SHARE) ** 2
         slow = [v.index for j, v in enumerate(self.visits) if low[j] and v.index not in self.knots]
         if not slow:
-            return lay, plan
+            return lay, plan, None
         trial = self._layout(lay.jp, frozenset(slow))
         better = None if isinstance(trial, JobResult) else self._planned(trial)
         if isinstance(trial, JobResult) or not isinstance(better, PlanResult):
-            return lay, plan
-        return (trial, better) if better.duration < plan.duration else (lay, plan)
+            return lay, plan, None
+        if plan.drive is not None and better.drive is not None:
+            ours, theirs = self._held(lay, plan), self._held(trial, better)
+            if theirs[0].duration < ours[0].duration:
+                return trial, better, theirs
+            return lay, plan, ours
+        return (trial, better, None) if better.duration < plan.duration else (lay, plan, None)
+
+    def _held(self, lay: _Layout, plan: PlanResult):
+        """The plan's sampled trajectory, the laser on it, slowed where the scanner cannot
+        hold the spot and held to the drive limits (joins included): (plan, traj, slow-down)."""
+        p, robot = self.p, self.robot
+        jp, P, spline, path, pd, top = lay.jp, lay.jp.contour, lay.spline, lay.path, lay.pd, lay.top
+        v_level = math.sqrt(float(np.max(lay.levels2)))
+        if path is not None:
+            traj = spot_trajectory(P, path, plan, robot)
+        else:
+            traj = plan_trajectory(P, spline, plan, robot, split=p.split)
+        power = self._power(jp, lay.levels2)
+        traj = _with_laser(traj, jp, v_level, power)
+        slow = None
+        if path is not None and p.voltage_limit:  # dips where the scanner cannot hold the spot
+            plan, traj, slow = slow_down(
+                plan, traj, pd.S, lambda xt: _optimal(pd, robot, np.fmin(top, xt)),
+                lambda pl: _with_laser(spot_trajectory(P, path, pl, robot), jp, v_level, power),
+                robot, v_level, P.at, MAX_JOB_DURATION_S,
+            )  # fmt: skip
+        if plan.drive is not None:  # the limits on the sampled trajectory, joins included
+            plan, traj = hold_on_trajectory(pd, plan, traj, lambda pl: _with_laser(
+                spot_trajectory(P, path, pl, robot) if path is not None
+                else plan_trajectory(P, spline, pl, robot, split=p.split), jp, v_level,
+                power))  # fmt: skip
+        return plan, traj, slow
 
     def _run(self, tm: dict[str, float]) -> JobResult:
         p, robot = self.p, self.robot
@@ -650,8 +684,8 @@ class _Job:
         plan = self._planned(lay)
         if isinstance(plan, JobResult):
             return plan
-        lay, plan = self._better_knots(lay, plan)
-        jp, P, spline, path, pd, top = lay.jp, lay.jp.contour, lay.spline, lay.path, lay.pd, lay.top
+        lay, plan, held = self._better_knots(lay, plan)
+        jp, P, spline = lay.jp, lay.jp.contour, lay.spline
         knots, levels2 = lay.knots, lay.levels2
         level2 = float(np.max(levels2))
         if plan.duration > MAX_JOB_DURATION_S:
@@ -659,24 +693,7 @@ class _Job:
                                f"the limit of {MAX_JOB_DURATION_S:g} s: split the drawing",
                                path=jp, plan=plan)  # fmt: skip
         v_level = math.sqrt(level2)
-        if path is not None:
-            traj = spot_trajectory(P, path, plan, robot)
-        else:
-            traj = plan_trajectory(P, spline, plan, robot, split=p.split)
-        power = self._power(jp, levels2)
-        traj = _with_laser(traj, jp, v_level, power)
-        slow = None
-        if path is not None and p.voltage_limit:  # dips where the scanner cannot hold the spot
-            plan, traj, slow = slow_down(
-                plan, traj, pd.S, lambda xt: _optimal(pd, robot, np.fmin(top, xt)),
-                lambda pl: _with_laser(spot_trajectory(P, path, pl, robot), jp, v_level, power),
-                robot, v_level, P.at, MAX_JOB_DURATION_S,
-            )  # fmt: skip
-        if plan.drive is not None:  # the limits on the sampled trajectory, joins included
-            plan, traj = hold_on_trajectory(pd, plan, traj, lambda pl: _with_laser(
-                spot_trajectory(P, path, pl, robot) if path is not None
-                else plan_trajectory(P, spline, pl, robot, split=p.split), jp, v_level,
-                power))  # fmt: skip
+        plan, traj, slow = held if held is not None else self._held(lay, plan)
         tm["plan"] = (time.perf_counter() - t2) * 1e3
         self.ctl.report(0.4)
         self.ctl.check()

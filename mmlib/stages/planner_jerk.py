@@ -15,20 +15,24 @@ x = 3/2 u ΔS and d = u / (3 ΔS) against the moving node's Ṡ. The torque rows
 the nodes, the limit rows at both ends of every interval.
 
 Solution: a short sequence of linear programs (HiGHS's dual simplex, each program from the
-previous one's basis, :class:`_Warm`; :func:`scipy.optimize.milp` without highspy), each
-with Ṡ frozen at v̄ = √((1 + δ) x̄) from the previous iterate x̄ and a trust region x ≤ (1 + δ) x̄,
-so that Ṡ ≤ v̄ and every iterate meets the true (nonlinear) rows. The first x̄ is the
-second-order plan, the last δ 0.03 (:data:`_DELTAS`). Sampled in time
-(:func:`sample_profile`), the plan is that profile itself, S̈ continuous, so the exported
-trajectory's finite differences see the rows' rates, not steps.
+previous one's basis, :class:`_Warm`; :func:`scipy.optimize.milp` without highspy). Each
+replaces a row's L / Ṡ = L / √x by its tangent at the previous iterate x̄: L / √x is convex, so
+the tangent lies under it for every x, every iterate meets the true (nonlinear) rows, and at
+x = x̄ the rows are the true ones, so the plan the sequence settles on is a KKT point of the
+nonlinear problem (a convex-concave procedure; freezing Ṡ at x̄ instead settles where the
+frozen rows are optimal, up to 3.5 % slower). Each program minimises the duration to first
+order about x̄ (:func:`_time_weights`). The first x̄ is the second-order plan; the sequence
+stops when the duration settles, four or five programs on the benchmark's contours
+(:data:`_PROGRAMS`). Sampled in time (:func:`sample_profile`), the plan is that profile itself,
+S̈ continuous, so the exported trajectory's finite differences see the rows' rates, not steps.
 
-A program that starts near the previous answer (every trust-region one) gives HiGHS only the
-rows used to 80 % of their band there; the rows the answer then passes join the same solver,
-which keeps its basis, until it passes none (:func:`_solve_lp`): the same optimum from a third
-of the rows. A replan after a small change (a moved knot, a changed limit) passes the last
-plan under the limits as ``prior``: one program, the one that left the basis it kept
-(:class:`Basis`, with the x̄ that program froze Ṡ at) with the change in it, where the cold
-sequence takes up to eight.
+A program gives HiGHS only the rows used to 80 % of their band at the last answer (at the
+second-order plan, for the first); the rows the answer then passes join the same solver, which
+keeps its basis, until it passes none, the last round every row left (:func:`_solve_lp`): the
+same optimum from a program a third to half the size. A replan after a small change (a moved
+knot, a changed limit) passes the last plan under the limits as ``prior``: one program, the
+one that left the basis it kept (:class:`Basis`, with the x̄ of that program's tangents) with
+the change in it, where the cold sequence takes four to six.
 """
 
 from __future__ import annotations
@@ -36,13 +40,13 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import importlib.util
-import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from scipy import sparse
+from scipy.ndimage import maximum_filter1d
 from scipy.optimize import Bounds, LinearConstraint, milp
 
 from mmlib.model.params import MacroParams
@@ -51,24 +55,23 @@ from mmlib.model.params import MacroParams
 # (_Warm); without it scipy's HiGHS solves each program cold
 highspy: Any = importlib.import_module("highspy") if importlib.util.find_spec("highspy") else None
 
-# the trust region δ of each linear program: inf frees x (Ṡ frozen at the previous iterate,
-# damped), which finds the level fast; the finite ones then make it hold the rows and climb
-# back towards the local optimum (0.1 then 0.03: within 1 % of the sequence run to convergence
-# on the benchmark's contours, where 0.03 alone stopped up to 4 % short); three 0.03 ones (the
-# sequence stops when they agree) leave a plan whose basis the next small change hardly moves
-_DELTAS = (math.inf, math.inf, math.inf, 0.0, 0.1, 0.03, 0.03, 0.03)
-_REPLAN = (0.0,)  # from a plan under the limits already: one program
-_WARM = (0.03,)  # from a plan under the limits of a nearby problem (a knot moved, a limit)
-# a warm replan that came out this much slower than the last plan, or that its trust region
-# held at this share of the nodes, followed no small change: the cold sequence plans it (on
-# the benchmark's small changes the duration moved under 0.5 % and the region held up to 6 %
-# of the nodes, around a moved knot; a lifted jerk limit: 99 %)
+# the most programs of a sequence, each with its rows' tangents at the previous answer (they
+# alone keep every answer under the true rows: no trust region); it stops when the duration
+# settles (_STOP), after four to six programs on the benchmark's contours
+_PROGRAMS = 8
+_REPLAN = 4  # from a plan under the limits already (tightened by its share)
+_WARM = 1  # from a plan under the limits of a nearby problem (a knot moved, a limit)
+# a warm replan that came out this much slower or faster than the last plan followed no small
+# change: the cold sequence plans it (on the benchmark's small changes the duration moved
+# under 0.5 %; lifting the jerk limits or halving them moves it by a third)
 _SMALL = 0.01
-_SMALL_HELD = 0.1
-_STOP = 2e-4  # relative change of the duration under which the sequence stops (δ then 0)
-# the sequence stops early only from a trust region this tight: the rows divide by a frozen Ṡ
-# up to √(1 + δ) above the answer's, so a wider one leaves the limits a few % unused
-_SETTLED = 0.03
+_STOP = 2e-4  # relative change of the duration under which the sequence stops
+_X_TINY = 1e-18  # m²/s²: a node this slow (and not at rest) has no rate rows
+# the tangent is taken at x̂ = x̄, at least this share of the top Ṡ² (x̂ above x̄ makes the row
+# stricter there, and still a bound under the true one): its slope ∝ x̂^−3/2 beside the
+# row's other coefficients would leave the program unscaled near a stop
+_TANGENT_FLOOR = 1e-4
+_WEIGHT_FLOOR = 1e-2  # share of the top Ṡ² under which a node's time weight stops growing
 _MARGIN = 1.0  # share of each rate limit the rows use (the quintics between the nodes stay under)
 _IDLE = 0.6  # a rate row kind used under this share of its limit sits out the next program
 # (and comes back, the program again, if the result passes it); the torques always stay
@@ -199,27 +202,26 @@ class _Problem:
     def n(self) -> int:
         return len(self.S) - 1
 
-    def rest(self, x_bar: np.ndarray, delta: float) -> np.ndarray:
+    def rest(self) -> np.ndarray:
         """Nodes where the plan is at rest (S̈ = 0 too): the ends at zero speed, and where the
-        bound or the trust region allows no speed (a cusp's stop)."""
-        top = self.x_hi if math.isinf(delta) else np.minimum(self.x_hi, (1.0 + delta) * x_bar)
-        at = top <= 1e-10  # m²/s²: a stop (and no float dust of one)
+        bound allows no speed (a cusp's stop)."""
+        at = self.x_hi <= 1e-10  # m²/s²: a stop (and no float dust of one)
         at[0] |= self.x0 == 0.0
         at[-1] |= self.xn == 0.0
         return at
 
     def solve(
-        self, x_bar: np.ndarray, delta: float, kinds: np.ndarray | None = None,
+        self, x_bar: np.ndarray, kinds: np.ndarray | None = None,
         warm: _Warm | None = None, near: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
-        """One linear program with Ṡ frozen at √((1+δ) x̄), the rows of ``kinds`` (a mask over
+        """One linear program, the rows' tangents at x̄, the rows of ``kinds`` (a mask over
         the rate rows' names and the two joints' torques; None: all); (x, u) or None when it
         fails. ``warm`` carries HiGHS's basis from the previous program of a sequence; ``near``
         (x, u of a plan close to the answer) lets HiGHS see only the rows that bind near it
         (:func:`_solve_lp`)."""
         n, N1 = self.n, self.n + 1
         h = np.diff(self.S)
-        rest = self.rest(x_bar, delta)
+        rest = self.rest()
         start, stop = interval_kinds(rest)
         f = np.where(start | stop, 3.0, 1.0)
         xi = lambda k: k  # noqa: E731 - the variables: x_0..x_N, then u_0..u_N
@@ -264,38 +266,44 @@ class _Problem:
             hi.append(self.tau[i] - self.c[:, i])
             keys.append(key(3 + i, kk))
             r += N1
-        # rate rows at both ends of every interval: |P d + Q u + R x + Z| ≤ L / v̄
-        v_bar = np.sqrt(np.maximum((1.0 if math.isinf(delta) else 1.0 + delta) * x_bar, 0.0))
+        # rate rows at both ends of every interval: |P d + Q u + R x + Z| ≤ L / √x of the node
+        # whose Ṡ the row has, L / √x replaced by its tangent at x̂ = x̄ there (L / √x is convex,
+        # so the tangent lies under it for every x: the rows hold the true limit, and at x = x̄
+        # they are the true rows, so a fixed point of the sequence is a KKT point of the
+        # nonlinear problem): ±(P d + Q u + R x + Z) + c x ≤ 3/2 L / √x̂, c = L / (2 x̂^3/2),
+        # the upper and the lower side two rows of one band (the other side of each is implied)
+        x_tan = np.maximum(x_bar, _TANGENT_FLOOR * max(float(np.max(x_bar)), 0.0))
         for end in (0, 1):
             m = k + end
             # a move from (into) rest: its S⃛ against the moving node's speed; Q, R, Z vanish
             # at the node at rest
-            v_mult = np.where(start, v_bar[k + 1], np.where(stop, v_bar[k], v_bar[m]))
-            keep = v_mult > 1e-9
-            kq = k[keep]
-            mq = m[keep]
+            mv = np.where(start, k + 1, np.where(stop, k, m))
+            keep = x_tan[mv] > _X_TINY
+            kq, mq, vq = k[keep], m[keep], mv[keep]
+            xt = x_tan[vq]
             live = (~rest[mq]).astype(float)
             inv = 1.0 / (f[kq] * h[kq])
             for j in range(len(self.names)):
                 if kinds is not None and not kinds[j]:
                     continue
+                lim = self.L[j] * self.share[kq, j]
+                slope_ = lim / (2.0 * xt * np.sqrt(xt))
+                bound = 1.5 * lim / np.sqrt(xt)
                 p = self.P[mq, j] * inv
-                rr = r + np.arange(len(kq))
-                rows += [rr, rr, rr, rr]
-                cols += [ui(kq + 1), ui(kq), ui(mq), xi(mq)]
                 q, rr_, z = (c[kq, end, j] for c in (self.Q, self.R, self.Z))
-                vals += [p, -p, q * live, rr_ * live]
-                bound = self.L[j] * self.share[kq, j] / v_mult[keep]
-                lo.append(-bound - z * live)
-                hi.append(bound - z * live)
-                keys.append(key(5 + end * len(self.names) + j, kq))
-                r += len(kq)
+                for side, sign in enumerate((1.0, -1.0)):
+                    rr = r + np.arange(len(kq))
+                    rows += [rr, rr, rr, rr, rr]
+                    cols += [ui(kq + 1), ui(kq), ui(mq), xi(mq), xi(vq)]
+                    vals += [p, -p, q * live, rr_ * live, sign * slope_]
+                    lo.append(-bound - z * live)
+                    hi.append(bound - z * live)
+                    keys.append(key(5 + 2 * (end * len(self.names) + j) + side, kq))
+                    r += len(kq)
         A = sparse.csr_array(
             (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, 2 * N1)
         )
-        xb = np.maximum(
-            np.minimum(self.x_hi, np.inf if math.isinf(delta) else (1.0 + delta) * x_bar), 0.0
-        )
+        xb = np.maximum(self.x_hi, 0.0)
         if self.x0 > xb[0] + 1e-12 or self.xn > xb[n] + 1e-12:
             return None
         lb = np.concatenate([np.zeros(N1), np.full(N1, -np.inf)])
@@ -308,7 +316,7 @@ class _Problem:
         ub[N1:][fixed_u] = 0.0
         lb[:N1][rest] = np.minimum(lb[:N1][rest], 0.0)
         ub[:N1][rest] = lb[:N1][rest]
-        cost = np.concatenate([-np.ones(N1), np.zeros(N1)])
+        cost = np.concatenate([-_time_weights(self.S, x_bar), np.zeros(N1)])
         z = _solve_lp(cost, A, np.concatenate(lo), np.concatenate(hi), Bounds(lb, ub),
                       np.concatenate(keys), warm, near)  # fmt: skip
         if z is None:
@@ -346,7 +354,7 @@ def _lp(cost: np.ndarray, A, lo: np.ndarray, hi: np.ndarray, bounds: Bounds) -> 
 
 class _Warm:
     """HiGHS's last basis in a sequence of programs and its rows' keys: the programs differ
-    in their coefficients (the frozen Ṡ) and bounds, hardly in the optimal basis, so the dual
+    in their coefficients (the tangents) and bounds, hardly in the optimal basis, so the dual
     simplex started from it takes tens of iterations where a cold start takes thousands. The
     statuses are kept as codes (HighsBasisStatus's values): a list of the enum's objects costs
     milliseconds to make and to pass at every program."""
@@ -383,7 +391,7 @@ class Basis:
     rows: np.ndarray  # HighsBasisStatus codes
     cols: np.ndarray
     values: np.ndarray  # the rows' values at its answer
-    x_ref: np.ndarray | None = None  # the x̄ its program froze Ṡ at (and centred its region on)
+    x_ref: np.ndarray | None = None  # the x̄ its program's tangents were taken at
 
 
 def _codes(statuses: Any) -> np.ndarray:
@@ -411,7 +419,7 @@ _LOWER, _UPPER, _ZERO = 0, 2, 3
 # passes, or uses to _NEAR_AGAIN, join, and the program is solved again from its own basis
 _NEAR_USE = 0.8
 _NEAR_AGAIN = 0.95
-_NEAR_ROUNDS = 4
+_NEAR_ROUNDS = 8
 _BESIDE = 2
 
 
@@ -453,6 +461,8 @@ def _solve_lp(
             return z
         passed = np.flatnonzero(out | (~keep & (_use(r, lo, hi) >= _NEAR_AGAIN)))
         more = _beside(keys, passed, keep)
+        if i == _NEAR_ROUNDS - 2:  # the last round: every row left, from the basis so far
+            more = np.flatnonzero(~keep)
         keep[more] = True
         sub = np.concatenate([sub, more])
         Am = A[more]
@@ -666,6 +676,20 @@ def interval_kinds(rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rest[:-1] & ~rest[1:], rest[1:] & ~rest[:-1]
 
 
+def _time_weights(S: np.ndarray, x_bar: np.ndarray) -> np.ndarray:
+    """−∂T/∂x_k of the duration T = Σ 2 ΔS / (√x_k + √x_k+1) at x̄, scaled to 1 at most: the
+    programs minimise the duration to first order (Σ x instead, on the plate, ends 2.6 %
+    slower: the limits make the fast stretches and the slow ones trade). Under _WEIGHT_FLOOR
+    of the top Ṡ² a node weighs as at it (the ends' nodes, where x̄ → 0)."""
+    x = np.maximum(np.asarray(x_bar, dtype=float), _WEIGHT_FLOOR * max(float(np.max(x_bar)), 1e-12))
+    s = np.sqrt(x)
+    d = np.diff(S) / (s[:-1] + s[1:]) ** 2
+    w = np.zeros_like(x)
+    w[:-1] += d / s[:-1]
+    w[1:] += d / s[1:]
+    return w / np.max(w)
+
+
 def at_rest(x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Nodes of a planned profile at rest: no speed and no acceleration."""
     return (np.asarray(x) == 0.0) & (np.asarray(u) == 0.0)
@@ -790,7 +814,7 @@ def third_order(
     warm_start = prior is not None and prior.drive is not None
     start = prior if warm_start else base
     best, it, basis = _sequence(prob, base, start, names, _WARM if warm_start else None, check)
-    if warm_start and not _small_change(best, prior, prob):
+    if warm_start and not _small_change(best, prior):
         best, more, basis = _sequence(prob, base, base, names, None, check)
         it += more
     if best is None or not np.isfinite(best[2][-1]):
@@ -807,11 +831,11 @@ def third_order(
 
 
 def _sequence(
-    prob: _Problem, base, start, names: list[str], deltas: tuple[float, ...] | None,
+    prob: _Problem, base, start, names: list[str], programs: int | None,
     check: Callable[[], None] | None,
 ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, int, Basis | None]:  # fmt: skip
-    """The programs of ``deltas`` (None: the cold sequence, or one program from a plan under
-    the limits already) from the plan ``start``: the fastest (x, u, t) that meets the rows, or
+    """Up to ``programs`` programs (None: the cold sequence, or :data:`_REPLAN` from a plan
+    under the limits already) from the plan ``start``: the fastest (x, u, t) that meets the rows, or
     None; the number of programs; the last program's basis."""
     x_bar, u_bar = _on_grid(start, prob.S)
     x_bar = np.minimum(x_bar, prob.x_hi)
@@ -821,26 +845,29 @@ def _sequence(
     # from a plan under the limits: its basis where the grid is the same, and a program of
     # the rows that bind near it; else a basis read off the second-order plan (too far from
     # the first program's answer to tell which rows bind)
-    near = np.concatenate([x_bar, u_bar]) if start.drive is not None else None
+    near = np.concatenate([x_bar, u_bar])
     # its rows match by key where the grid has as many nodes and the same rate rows
-    same = near is not None and len(start.S) == len(prob.S)
+    same = start.drive is not None and len(start.S) == len(prob.S)
     same = same and _row_names(start.drive.limits) == names
     warm = _Warm.of(start.drive.basis if same else None, np.concatenate([x_bar, u_bar]))
-    if deltas is None:
-        deltas = _DELTAS if start.drive is None else _REPLAN
+    if programs is None:
+        programs = _PROGRAMS if start.drive is None else _REPLAN
+        if start.drive is None:
+            # the second-order plan can dip to zero at a node (its bound touches zero there),
+            # and a tangent at x̄ → 0 holds that node at rest; any x̂ gives valid rows, and the
+            # largest x̄ two nodes either side is one the third-order plan stays under
+            x_bar = np.minimum(maximum_filter1d(x_bar, 2 * _BESIDE + 1), prob.x_hi)
     else:  # a warm replan: the prior's last program with the change in it
         x_bar = _warm_centre(start, prob)
-    for delta in deltas:
+    for _ in range(programs):
         it += 1
         if check is not None:  # a caller's cancel (mmlib.control) between the programs
             check()
-        # a free program's answer is too far from the last one to tell its rows
-        close = None if math.isinf(delta) else near
-        sol = prob.solve(x_bar, delta, kinds, warm, close)
+        sol = prob.solve(x_bar, kinds, warm, near)
         warm.x_ref = x_bar
         if sol is None and kinds is not None:  # a left-out kind held the program bounded
             kinds = None
-            sol = prob.solve(x_bar, delta, kinds, warm, close)
+            sol = prob.solve(x_bar, kinds, warm, near)
         if sol is None:
             break
         x, u = sol
@@ -848,7 +875,7 @@ def _sequence(
         t = node_times(prob.S, x, u)
         if not t[-1] < _STALL * base.duration:
             break  # a stop over a whole interval: the programs found no way through there
-        if len(deltas) == 1:  # one program: no next one to leave rows out of
+        if programs == 1:  # one program: no next one to leave rows out of
             return (x, u, t), it, warm.kept()
         use = prob.usage(x, u)
         if kinds is not None and np.any(use[~kinds] > 1.0):  # a dropped kind came back
@@ -856,32 +883,23 @@ def _sequence(
             continue
         kinds = use >= _IDLE  # the next program leaves out the rate kinds far from their limits
         kinds[len(prob.names) :] = True  # the torques bound the program on every path
-        if math.isinf(delta):  # free: Ṡ frozen where it was, damped (the rows may not hold)
-            x_bar = 0.5 * (x + x_bar)
-            continue
-        last = best  # a trust-region step: it meets the rows, keep the fastest
+        last = best  # every answer meets the true rows (the tangents): keep the fastest
         if best is None or t[-1] < best[2][-1]:
             best = (x, u, t)
         x_bar = x
-        if (last is not None and delta <= _SETTLED
-                and abs(t[-1] - last[2][-1]) < _STOP * t[-1]):  # fmt: skip
+        if last is not None and abs(t[-1] - last[2][-1]) < _STOP * t[-1]:
             break
     return best, it, warm.kept()
 
 
-def _small_change(best, prior, prob: _Problem) -> bool:
-    """Whether a warm replan's answer ``best`` is near what the cold sequence would find: a
-    tightened limit whose plan is much slower was planned with Ṡ frozen too high (its rows
-    too strict), a loosened one that its trust region held everywhere could climb further
-    than one program lets it (3 % of Ṡ² a program)."""
+def _small_change(best, prior) -> bool:
+    """Whether a warm replan's one program ``best`` followed a small change: a plan that came
+    out much slower or faster than the last one (a tightened or a loosened limit) is still on
+    its way, and the cold sequence plans it (so that a design's plan does not hang on the
+    order of its large changes)."""
     if best is None:
         return False
-    x, _u, t = best
-    if t[-1] > (1.0 + _SMALL) * prior.duration:
-        return False
-    top = (1.0 + _WARM[-1]) * _warm_centre(prior, prob)
-    held = (x >= top * (1.0 - 1e-6)) & (top > 0.0)
-    return bool(np.mean(held) <= _SMALL_HELD)
+    return bool(abs(best[2][-1] - prior.duration) <= _SMALL * prior.duration)
 
 
 def _node_sdd(S: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -907,12 +925,10 @@ def _regrid(S0, values: np.ndarray, S: np.ndarray) -> np.ndarray:
 
 
 def _warm_centre(prior, prob: _Problem) -> np.ndarray:
-    """The x̄ of a warm replan's program: the one the prior's last program froze Ṡ at, where
-    its basis has one on as many nodes (by the share of the path's length), else the prior's
-    Ṡ². So the program is the one that left the basis, with the change in it: the basis stays
-    nearly optimal, and the replan lands nearer the cold plan of the changed problem (on the
-    benchmark's eight replans 311 iterations in their first solves against 367, and 0.13 %
-    from the cold plan on average against 0.21 %)."""
+    """The x̄ of a warm replan's program: the one the prior's last program took its tangents
+    at, where its basis has one on as many nodes (by the share of the path's length), else the
+    prior's Ṡ². So the program is the one that left the basis, with the change in it: the basis
+    stays nearly optimal, and an unchanged design replans to the same plan."""
     basis = prior.drive.basis
     if basis is not None and basis.x_ref is not None and len(basis.x_ref) == len(prob.S):
         x = _regrid(prior.S, basis.x_ref, prob.S)
@@ -930,7 +946,8 @@ def _path_share(R: np.ndarray, Z: np.ndarray, L: np.ndarray, x_free: np.ndarray)
     x_top = np.maximum(x_free[:-1], x_free[1:])[:, None, None]
     xf = _FLOOR**2 * x_top
     own = np.max(np.abs(R) * xf**1.5 + np.abs(Z) * np.sqrt(xf), axis=1)
-    # the rows divide by the frozen speed, at most √2 of the unlimited one (the trust region)
+    # a row's tangent at x̂ allows L (3/2 − x / 2x̂) / √x̂ at x: over L / √x̂ from x̂ up to
+    # twice the unlimited Ṡ² (the first program's x̄ is the largest two nodes either side)
     row = np.max((np.abs(R) * xf + np.abs(Z)) * np.sqrt(2.0 * x_top), axis=1)
     return np.where(own > _FLOOR * L, 1.5 * row / L, 0.0)
 
