@@ -7,8 +7,8 @@
 * **Time-optimal planner**, speed cap lifted, the same limits, on contours nobody tuned for, at
   about 1000 grid points: the duration against the torque-only optimum and against one linear
   program on a 4× finer grid written out independently (``tests.test_drives.highs_fine``) and
-  solved by scipy's HiGHS (linearised about the plan, then four times about its own answer,
-  damped, so that it is the fine problem's fixed point), and toppra's torque-only duration.
+  solved by scipy's HiGHS (the rows' tangents about the plan, then four times about its own
+  answer, so that it is the fine problem's KKT point), and toppra's torque-only duration.
 * **Planning time** at those grids (medians, wall clock and the process's CPU time): cold (the
   torque-only plan, then the sequence of programs) and warm, the replan from the last plan
   (``prior``) after joint 1's jerk limit rose 2 % and after the middle knot moved 0.5 mm, each
@@ -17,10 +17,14 @@
 * **Drawings nobody here made** (``--part drawings --drawings DIR``, e.g. trimesh's
   ``models/2D`` fetched beside the repository): the same ratio and lower bound for each.
 * **What any plan can reach** under those limits, on the same paths: the planner's sequence
-  of programs run to convergence (27 programs, trust regions down to 0.1 %), and a lower bound
+  of programs run to convergence (up to 40 programs), and a lower bound
   on the duration: at every node the highest Ṡ at which *some* S̈ and S⃛ hold the torques and
   all four rate rows at once (the path's own g Ṡ³ and b' Ṡ³ terms), the torque-only optimum
   then planned under that speed bound. No plan under the limits is faster than that bound.
+* **The optimum of the discretised problem** (``--part optimum``), on the closed square and
+  the star at 120 grid points: SLSQP (scipy) with Ṡ exact (``tests.test_drives.slsqp_duration``),
+  minimising the duration, from the plan and from other starts (the torque-only plan scaled,
+  a flat profile), against the plan.
 
 Not a test: figures printed, medians over ``--repeat`` runs measured in one session.
 """
@@ -57,7 +61,7 @@ from mmlib.stages import planner_jerk  # noqa: E402
 from mmlib.stages.planner import path_dynamics  # noqa: E402
 from mmlib.stages.planner_jerk import DriveLimits, rate_rows, with_limits  # noqa: E402
 from mmlib.stages.planner_optimal import plan_optimal  # noqa: E402
-from tests.test_drives import highs_fine  # noqa: E402
+from tests.test_drives import highs_fine, slsqp_duration  # noqa: E402
 from tests.toppra_path import ExactPath  # noqa: E402
 
 logging.getLogger("toppra").setLevel(logging.ERROR)
@@ -364,10 +368,43 @@ def drawings(folder: Path) -> None:
               "these limits reaches 1.10 there)")  # fmt: skip
 
 
+def optimum(points: int = 120) -> None:
+    """The planner's plan against SLSQP's on the same discretised problem with Ṡ exact."""
+    limits = DriveLimits(JERK, RATE)
+    print(f"the discretised problem's optimum, {points} grid points, speed cap lifted "
+          "(duration / torque-only optimum; SLSQP from each start)")  # fmt: skip
+    for name in ("closed_square.csv", "star.svg"):
+        c = load_contour(ROOT / "assets" / "contours" / name)
+        p = Params.defaults(**LIMITS)
+        robot = p.robot(RobotParams())
+        spline, _ = make_split(Design(c, p), robot)
+        pd, _s, _m = path_dynamics(spline, robot.macro, spline.length / points)
+        base = plan_optimal(pd, None)
+        plan = with_limits(pd, base, limits, np.full(pd.n + 1, np.inf))
+        assert plan.drive is not None and plan.sdd_node is not None
+        x_top = np.asarray(base.x, dtype=float)
+        starts = {"the plan": (plan.x, plan.sdd_node)}
+        for a in (0.2, 0.5, 0.8):
+            starts[f"torque-only x {a}"] = (a * x_top, np.zeros(pd.n + 1))
+        starts["flat"] = (np.full(pd.n + 1, 0.3 * float(np.median(x_top))), np.zeros(pd.n + 1))
+        out = [f"plan {plan.duration / base.duration:.4f}"]
+        for label, (x0, u0) in starts.items():
+            x0 = np.array(x0, dtype=float)
+            x0[[0, -1]] = 0.0
+            try:
+                t = slsqp_duration(pd, limits, plan.drive.share, x0, u0, maxiter=1000)
+                out.append(f"{label} {t / base.duration:.4f}")
+            except AssertionError:
+                out.append(f"{label}: ended outside the rows")
+        print(f"{name:18}", " | ".join(out), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--part", choices=("all", "reference", "optimal", "drawings"), default="all")
+    ap.add_argument(
+        "--part", choices=("all", "reference", "optimal", "drawings", "optimum"), default="all"
+    )
     ap.add_argument(
         "--drawings", type=Path, help="a folder of SVG and DXF drawings (--part drawings)"
     )
@@ -376,6 +413,8 @@ def main() -> None:
         reference(args.repeat)
     if args.part in ("all", "optimal"):
         others(args.repeat)
+    if args.part == "optimum":
+        optimum()
     if args.part == "drawings" or (args.part == "all" and args.drawings is not None):
         if args.drawings is None:
             ap.error("--part drawings needs --drawings DIR")

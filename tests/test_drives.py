@@ -349,9 +349,9 @@ def test_the_third_order_plan_agrees_with_highs_on_a_finer_grid():
 
 
 def test_the_third_order_plan_reaches_the_fine_problems_fixed_point_on_the_star():
-    """On the star (sharp tips, the sequence's trust regions have far to climb back after the
-    free programs) the plan at about 1000 points against the 4× finer problem's fixed point
-    (HiGHS relinearised about its own answer): within 2 %, speed cap lifted."""
+    """On the star (sharp tips) the plan at about 1000 points against the 4× finer problem's
+    fixed point (HiGHS, the tangents taken again about its own answer): within 2 %, speed cap
+    lifted."""
     c = load_contour(ROOT / "assets/contours/star.svg")
     p = Params.defaults(**TARGET)
     robot = p.robot(RobotParams())
@@ -414,7 +414,7 @@ def nlp_rows(pd, limits: DriveLimits, share: np.ndarray):
     return arr(A), arr(z0), arr(mi), arr(lim), arr(E), arr(G), arr(g)
 
 
-def slsqp_duration(pd, limits: DriveLimits, share: np.ndarray, x0, u0) -> float:
+def slsqp_duration(pd, limits: DriveLimits, share: np.ndarray, x0, u0, maxiter: int = 400) -> float:
     """The duration SLSQP (scipy) reaches on the problem of :func:`nlp_rows`, minimising
     Σ 2 ΔS / (√x_k + √x_k+1) from (x0, u0), the rows exact."""
     from scipy import optimize
@@ -450,7 +450,7 @@ def slsqp_duration(pd, limits: DriveLimits, share: np.ndarray, x0, u0) -> float:
     for i in (0, n, N1, N1 + n):
         bounds[i] = (0.0, 0.0)
     res = optimize.minimize(duration, np.concatenate([x0, u0]), jac=duration_grad, method="SLSQP",
-                   bounds=bounds, options={"maxiter": 400, "ftol": 1e-12},
+                   bounds=bounds, options={"maxiter": maxiter, "ftol": 1e-12},
                    constraints=[{"type": "ineq", "fun": rows, "jac": rows_jac},
                                 {"type": "eq", "fun": lambda z: E @ z, "jac": lambda z: E}])  # fmt: skip
     z = res.x
@@ -611,7 +611,7 @@ def test_a_replan_after_a_small_change_is_one_small_program_from_the_last_plan(m
         monkeypatch.setattr(highspy.Highs, "run", real)
         assert warm.ok and warm.drive.iterations == 1
         assert warm.duration == pytest.approx(cold.duration, rel=5e-3)
-        full = 2 * (new_pd.n + 1) + 11 * new_pd.n  # a full program: torques, 11 per interval
+        full = 2 * (new_pd.n + 1) + 19 * new_pd.n  # a full program: torques, 19 per interval
         assert 0 < max(rows) < 0.5 * full, (rows, full)
         assert all(v <= 1.0 + 1e-6 for v in warm.drive.peak_ratio.values())
 
@@ -629,9 +629,10 @@ def _closed_square():
 
 
 def test_a_replan_after_a_large_change_is_planned_cold():
-    """A warm replan's one program climbs 3 % of Ṡ² at most and freezes Ṡ at the last plan's:
-    after the jerk limits are lifted (the plan may go much faster) or halved (much slower) the
-    replan is the cold sequence's plan, not a program stuck near the last one."""
+    """A warm replan is one program from the last plan's tangents: after the jerk limits are
+    lifted (the plan may go much faster) or halved (much slower) the replan is the cold
+    sequence's plan, not one program's step from the last one, so a design's plan does not
+    hang on the order of its large changes."""
     pd, base, cap = _closed_square()
     last = with_limits(pd, base, DriveLimits(*TARGET.values()), cap)
     for new in (DriveLimits(None, (1e4, 3e3)), DriveLimits((1000.0, 1000.0), (1e4, 3e3))):
@@ -644,9 +645,10 @@ def test_a_replan_after_a_large_change_is_planned_cold():
 
 @pytest.mark.skipif(planner_jerk.highspy is None, reason="the warm start needs highspy")
 def test_a_warm_replan_is_the_program_that_left_the_basis_with_the_change_in_it():
-    """The basis a plan carries names the x̄ its program froze Ṡ at, and a warm replan solves
-    that program with the change in it: with no change at all it gives the same plan again
-    (not one more step of the sequence), so replanning an unchanged design is a no-op."""
+    """The basis a plan carries names the x̄ its program took its tangents at, and a warm
+    replan solves that program with the change in it: with no change at all it gives the same
+    plan again (not one more step of the sequence), so replanning an unchanged design is a
+    no-op."""
     pd, base, cap = _closed_square()
     limits = DriveLimits(*TARGET.values())
     cold = with_limits(pd, base, limits, cap)
