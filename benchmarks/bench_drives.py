@@ -383,6 +383,7 @@ def optimum(points: int = 120) -> None:
         plan = with_limits(pd, base, limits, np.full(pd.n + 1, np.inf))
         assert plan.drive is not None and plan.sdd_node is not None
         x_top = np.asarray(base.x, dtype=float)
+        rows_share = planner_jerk._MARGIN * plan.drive.share  # the share of the limits it uses
         starts = {"the plan": (plan.x, plan.sdd_node)}
         for a in (0.2, 0.5, 0.8):
             starts[f"torque-only x {a}"] = (a * x_top, np.zeros(pd.n + 1))
@@ -392,7 +393,7 @@ def optimum(points: int = 120) -> None:
             x0 = np.array(x0, dtype=float)
             x0[[0, -1]] = 0.0
             try:
-                t = slsqp_duration(pd, limits, plan.drive.share, x0, u0, maxiter=1000)
+                t = slsqp_duration(pd, limits, rows_share, x0, u0, maxiter=1000)
                 out.append(f"{label} {t / base.duration:.4f}")
             except AssertionError:
                 out.append(f"{label}: ended outside the rows")

@@ -463,7 +463,8 @@ def slsqp_duration(pd, limits: DriveLimits, share: np.ndarray, x0, u0, maxiter: 
 def test_the_third_order_plan_is_a_local_optimum_of_the_exact_nonlinear_problem():
     """The programs' rows are tangents of the true ones, so the plan they settle on is a
     KKT point of the nonlinear problem, not only a fixed point of frozen speeds: SLSQP on the
-    same discretisation with Ṡ exact, minimising the duration from the plan, gains under
+    same discretisation with Ṡ exact (the rows at the share of each limit the planner uses),
+    minimising the duration from the plan, gains under
     0.3 % (frozen speeds instead stopped 2 % short of it on this star, at 120 points)."""
     c = load_contour(ROOT / "assets/contours/star.svg")
     p = Params.defaults(**TARGET)
@@ -473,7 +474,9 @@ def test_the_third_order_plan_is_a_local_optimum_of_the_exact_nonlinear_problem(
     limits = DriveLimits(*TARGET.values())
     plan = with_limits(pd, plan_optimal(pd, None), limits, np.full(pd.n + 1, np.inf))
     assert plan.ok and plan.drive is not None and plan.sdd_node is not None
-    other = slsqp_duration(pd, limits, plan.drive.share, plan.x, plan.sdd_node)
+    other = slsqp_duration(
+        pd, limits, planner_jerk._MARGIN * plan.drive.share, plan.x, plan.sdd_node
+    )
     assert other <= plan.duration * (1.0 + 1e-6)  # SLSQP keeps or improves what it starts from
     assert plan.duration <= 1.003 * other, (plan.duration, other)
 

@@ -72,7 +72,13 @@ _X_TINY = 1e-18  # m²/s²: a node this slow (and not at rest) has no rate rows
 # row's other coefficients would leave the program unscaled near a stop
 _TANGENT_FLOOR = 1e-4
 _WEIGHT_FLOOR = 1e-2  # share of the top Ṡ² under which a node's time weight stops growing
-_MARGIN = 1.0  # share of each rate limit the rows use (the quintics between the nodes stay under)
+# share of each rate limit the rows use: the rows hold at the nodes, and the trajectory between
+# them (the spot timing's path, its derivatives changing within a grid step) can pass the
+# limit a little; rows at the full limit left that to the rounds on the sampled trajectory,
+# which cost 1–5 % of a small drawing's time (trimesh's 125_cycloidal 0.311 → 0.327 s), where
+# half a per cent of the limit costs about 0.2 % of the jerk-bound stretches' time (the
+# reference contour's peaks stay within 1 % of the limits)
+_MARGIN = 0.995
 _IDLE = 0.6  # a rate row kind used under this share of its limit sits out the next program
 # (and comes back, the program again, if the result passes it); the torques always stay
 _STALL = 100.0  # an iterate this many times slower than the plan it started from has stalled
@@ -781,7 +787,8 @@ def sample_profile(
 
 def _binding(ratios: dict[str, float], counts: dict[str, int]) -> str:
     """The limit used to its full value at the most nodes: a rate limit, else torque or speed."""
-    rates = {k: counts[k] for k in counts if not k.startswith("torque_M") and ratios[k] >= _NEAR}
+    used = _NEAR * _MARGIN  # the rows use _MARGIN of each rate limit
+    rates = {k: counts[k] for k in counts if not k.startswith("torque_M") and ratios[k] >= used}
     if rates:
         return max(rates, key=lambda k: rates[k])
     if max(ratios.get("torque_M1", 0.0), ratios.get("torque_M2", 0.0)) >= _NEAR:
