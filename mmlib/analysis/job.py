@@ -643,7 +643,7 @@ class _Job:
             return lay, plan, ours
         return (trial, better, None) if better.duration < plan.duration else (lay, plan, None)
 
-    def _held(self, lay: _Layout, plan: PlanResult):
+    def _held(self, lay: _Layout, plan: PlanResult) -> tuple[PlanResult, Any, Any]:
         """The plan's sampled trajectory, the laser on it, slowed where the scanner cannot
         hold the spot and held to the drive limits (joins included): (plan, traj, slow-down)."""
         p, robot = self.p, self.robot

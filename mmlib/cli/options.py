@@ -115,15 +115,13 @@ class _Deprecated(argparse.Action):
 
 
 def _bool_help(spec: Spec, negative: bool) -> str:
-    """A switch's help with its default said as the switch's effect: "--no-split" on a design
-    that splits by default reads "(default: off, the arm splits)"; a bare "(default: true)"
-    after it read as if the flag were on."""
-    default = spec.default if not hasattr(spec.default, "path") else None
-    if default is None or not isinstance(default, bool):
+    """A switch's help with its default said as the flag's own state: "--no-split" on a design
+    that splits by default reads "(default: this flag off)"; a bare "(default: true)" after it
+    read as if the flag were on."""
+    if not isinstance(spec.default, bool):
         return _help(spec, spec.default)
-    used = default is not negative  # the flag's effect is what the design does by default
-    text = "on" if used else "off"
-    return f"{spec.help} (default: this flag {text})".replace("%", "%%")
+    used = spec.default is not negative  # the flag's effect is what the design does by default
+    return f"{spec.help} (default: this flag {'on' if used else 'off'})".replace("%", "%%")
 
 
 def _help(spec: Spec, default: Any) -> str:

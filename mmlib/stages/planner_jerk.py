@@ -20,9 +20,9 @@ replaces a row's L / Ṡ = L / √x by its tangent at the previous iterate x̄: 
 the tangent lies under it for every x, every iterate meets the true (nonlinear) rows, and at
 x = x̄ the rows are the true ones, so the plan the sequence settles on is a KKT point of the
 nonlinear problem (a convex-concave procedure; freezing Ṡ at x̄ instead settles where the
-frozen rows are optimal, up to 3.5 % slower). Each program minimises the duration to first
-order about x̄ (:func:`_time_weights`). The first x̄ is the second-order plan; the sequence
-stops when the duration settles, four or five programs on the benchmark's contours
+frozen rows are optimal, about 3 % slower on the star). Each program minimises the duration
+to first order about x̄ (:func:`_time_weights`). The first x̄ is the second-order plan; the sequence
+stops when the duration settles, four to six programs on the benchmark's contours
 (:data:`_PROGRAMS`). Sampled in time (:func:`sample_profile`), the plan is that profile itself,
 S̈ continuous, so the exported trajectory's finite differences see the rows' rates, not steps.
 
@@ -842,21 +842,20 @@ def _sequence(
     check: Callable[[], None] | None,
 ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, int, Basis | None]:  # fmt: skip
     """Up to ``programs`` programs (None: the cold sequence, or :data:`_REPLAN` from a plan
-    under the limits already) from the plan ``start``: the fastest (x, u, t) that meets the rows, or
-    None; the number of programs; the last program's basis."""
+    under the limits already) from the plan ``start``: the fastest (x, u, t) that meets the
+    rows, or None; the number of programs; the last program's basis."""
     x_bar, u_bar = _on_grid(start, prob.S)
     x_bar = np.minimum(x_bar, prob.x_hi)
     best: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     it = 0
     kinds: np.ndarray | None = None  # all rows at first
-    # from a plan under the limits: its basis where the grid is the same, and a program of
-    # the rows that bind near it; else a basis read off the second-order plan (too far from
-    # the first program's answer to tell which rows bind)
+    # every program sees the rows that bind near the plan it starts from; from a plan under
+    # the limits, its basis where the grid is the same (rows matched by key: as many nodes and
+    # the same rate rows), else a basis read off that plan
     near = np.concatenate([x_bar, u_bar])
-    # its rows match by key where the grid has as many nodes and the same rate rows
     same = start.drive is not None and len(start.S) == len(prob.S)
     same = same and _row_names(start.drive.limits) == names
-    warm = _Warm.of(start.drive.basis if same else None, np.concatenate([x_bar, u_bar]))
+    warm = _Warm.of(start.drive.basis if same else None, near)
     if programs is None:
         programs = _PROGRAMS if start.drive is None else _REPLAN
         if start.drive is None:
