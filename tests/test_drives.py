@@ -687,10 +687,12 @@ def test_a_trajectory_that_passes_a_limit_is_said_so_with_where_and_how_far():
 
 
 def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
+    """The unsplit star: the arm on the drawn corners, steps in its curvature no speed but zero
+    would hold (the tolerance at its top: the spot error is the baseline's, not the point)."""
     summary = tmp_path / "s.json"
     r = subprocess.run(
         [sys.executable, "-m", "mmlib.cli", "run", str(ROOT / "assets/contours/star.svg"),
-         "--planner", "optimal", "--speed", "none", "--summary", str(summary)],
+         "--no-split", "--tolerance", "10", "--summary", str(summary)],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
@@ -703,3 +705,27 @@ def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
         assert o["max"] > 1.01 * o["limit_value"]
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("warning: drive limits: ")
+
+
+def test_a_smooth_path_that_bends_fast_is_slowed_until_its_trajectory_holds_the_limits():
+    """The star with the speed cap lifted: near its tips the arm's path has g = θ‴ ≈ 8000
+    rad/m³ over a dozen grid steps, a fast but smooth change of curvature the rows see and
+    hold (taken for a step, its limits were lifted there and the trajectory passed 7×)."""
+    design = Design(load_contour(ROOT / "assets/contours/star.svg"),
+                    Params.defaults(planner="optimal", speed_cap_m_s=None))  # fmt: skip
+    res = run(design)
+    assert res.status.value == "ok", res.message
+    assert res.summary["within_drive_limits"] is True, res.summary["drive_limits_over"]
+    assert np.all(res.plan.drive.share <= 1.0)  # no interval had its limits lifted
+    jerk, rate = rate_peaks(res.traj.t, res.traj.alpha, res.traj.tau)
+    assert np.all(jerk <= 1.01 * 2000.0) and np.all(rate <= 1.01 * np.array([1e4, 3e3]))
+
+
+def test_only_a_jump_in_the_paths_curvature_counts_as_a_step():
+    smooth = np.linspace(1.0, 3.0, 12)[:, None] * np.ones((1, 2))  # g growing along the path
+    knot = np.concatenate([np.full(6, -1.0), np.full(6, 2.5)])[:, None]  # a cubic's knot
+    jump = np.ones((12, 1))
+    jump[5] = 40.0  # a curvature step: the whole jump inside one grid step
+    assert not planner_jerk._steps(smooth).any()
+    assert not planner_jerk._steps(np.abs(knot)).any()
+    assert planner_jerk._steps(jump)[:, 0].tolist() == [i == 5 for i in range(12)]

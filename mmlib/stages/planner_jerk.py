@@ -946,16 +946,32 @@ def _warm_centre(prior, prob: _Problem) -> np.ndarray:
 def _path_share(R: np.ndarray, Z: np.ndarray, L: np.ndarray, x_free: np.ndarray) -> np.ndarray:
     """The least share of each limit per interval (N, m) that lets the arm through at _FLOOR
     of the unlimited plan's speed: where the path's own rate (g Ṡ³, b' Ṡ³) passes the limit
-    even there — a step in the path's curvature, which no speed but zero would hold — the
-    plan keeps that speed and the step shows in the trajectory (and the summary's peaks)
-    instead of stopping the arm."""
+    even there and the interval carries a step in the path's curvature (:func:`_steps`),
+    which no speed but zero would hold, the plan keeps that speed and the step shows in the
+    trajectory (and the summary's peaks) instead of stopping the arm. Where the curvature
+    only changes fast (a smooth path's large g over many intervals) the rows hold: the plan
+    slows as far as they need, which the sampled trajectory then holds too."""
     x_top = np.maximum(x_free[:-1], x_free[1:])[:, None, None]
     xf = _FLOOR**2 * x_top
     own = np.max(np.abs(R) * xf**1.5 + np.abs(Z) * np.sqrt(xf), axis=1)
     # a row's tangent at x̂ allows L (3/2 − x / 2x̂) / √x̂ at x: over L / √x̂ from x̂ up to
     # twice the unlimited Ṡ² (the first program's x̄ is the largest two nodes either side)
     row = np.max((np.abs(R) * xf + np.abs(Z)) * np.sqrt(2.0 * x_top), axis=1)
-    return np.where(own > _FLOOR * L, 1.5 * row / L, 0.0)
+    return np.where((own > _FLOOR * L) & _steps(own), 1.5 * row / L, 0.0)
+
+
+_STEP = 4.0  # an interval's own rate this many times both neighbours' is a curvature step
+
+
+def _steps(own: np.ndarray) -> np.ndarray:
+    """Intervals (N, m) whose path rate (the path's derivatives' slope over the interval) is
+    over _STEP times both neighbours': a jump in the path's curvature lies within one grid
+    step whatever the grid, where a smooth path's slope (a cubic's third derivative, constant
+    between its knots) is its neighbours' on at least one side once its spans are two grid
+    steps long."""
+    zero = np.zeros_like(own[:1])
+    beside = np.maximum(np.concatenate([zero, own[:-1]]), np.concatenate([own[1:], zero]))
+    return own > _STEP * beside
 
 
 def _counts(prob: _Problem, values: np.ndarray) -> dict[str, int]:
