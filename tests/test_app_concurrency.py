@@ -320,12 +320,16 @@ def test_a_tab_gone_before_its_connect_handler_runs_gets_no_session():
     session is not built (it was built for nobody and never closed: one in twenty tabs of the
     test above, now and then, on a busy machine)."""
     import asyncio
+    from concurrent.futures import ThreadPoolExecutor
     from types import SimpleNamespace
 
     d = Designer("127.0.0.1", 0)
     try:
         gone = SimpleNamespace(client_id=10**6)  # never connected, or already disconnected
-        asyncio.run(d._disconnect(gone))
+        # on a loop of its own: a worker that ran the browser tests has Playwright's loop
+        # running on this thread, where asyncio.run refuses
+        with ThreadPoolExecutor(1) as pool:
+            pool.submit(asyncio.run, d._disconnect(gone)).result(timeout=30)
         d._connect(gone)
         assert d.sessions == {} and d._opening == set()
     finally:
