@@ -136,6 +136,14 @@ def ref_pd():
     return pd
 
 
+@pytest.fixture(scope="module")
+def ref_spline():
+    p = Params.defaults()
+    robot = p.robot(RobotParams())
+    spline, _ = make_split(Design(load_contour(REFERENCE_CONTOUR), p), robot)
+    return spline, robot
+
+
 @pytest.mark.parametrize("planner", ["paper", "optimal"])
 def test_lifted_limits_leave_the_plan_as_it_was(ref_pd, planner):
     p = Params.defaults(planner=planner, **LIFTED)
@@ -687,12 +695,14 @@ def test_a_trajectory_that_passes_a_limit_is_said_so_with_where_and_how_far():
 
 
 def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
-    """The unsplit star: the arm on the drawn corners, steps in its curvature no speed but zero
-    would hold (the tolerance at its top: the spot error is the baseline's, not the point)."""
+    """A 20 mm tooth 4 mm wide on a 200 mm line: the arm's spline passes under it while the spot
+    runs up and down, so the spot timing's map σ is PCHIP's (C1, a C2 cubic would run
+    backwards), and P_M(σ(s)) steps in curvature at its knots: no speed but zero holds that."""
+    drawing = tmp_path / "tooth.csv"
+    drawing.write_text("x_mm,y_mm\n800,0\n900,0\n902,20\n904,0\n1000,0\n")
     summary = tmp_path / "s.json"
     r = subprocess.run(
-        [sys.executable, "-m", "mmlib.cli", "run", str(ROOT / "assets/contours/star.svg"),
-         "--no-split", "--tolerance", "10", "--summary", str(summary)],
+        [sys.executable, "-m", "mmlib.cli", "run", str(drawing), "--summary", str(summary)],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
@@ -707,11 +717,13 @@ def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("warning: drive limits: ")
 
 
-def test_a_smooth_path_that_bends_fast_is_slowed_until_its_trajectory_holds_the_limits():
-    """The star with the speed cap lifted: near its tips the arm's path has g = θ‴ ≈ 8000
-    rad/m³ over a dozen grid steps, a fast but smooth change of curvature the rows see and
-    hold (taken for a step, its limits were lifted there and the trajectory passed 7×)."""
-    design = Design(load_contour(ROOT / "assets/contours/star.svg"),
+@pytest.mark.parametrize("name", ["star.svg", "bracket.svg"])
+def test_a_smooth_path_that_bends_fast_is_slowed_until_its_trajectory_holds_the_limits(name):
+    """The speed cap lifted. The star: near its tips the arm's path has g = θ‴ ≈ 8000 rad/m³
+    over a dozen grid steps, a fast but smooth change of curvature the rows see and hold
+    (taken for a step, its limits were lifted there and the trajectory passed 7×). The
+    bracket: an interval across a knot gave its rows the mean of both sides' θ‴ (9 % over)."""
+    design = Design(load_contour(ROOT / "assets/contours" / name),
                     Params.defaults(planner="optimal", speed_cap_m_s=None))  # fmt: skip
     res = run(design)
     assert res.status.value == "ok", res.message
@@ -729,3 +741,37 @@ def test_only_a_jump_in_the_paths_curvature_counts_as_a_step():
     assert not planner_jerk._steps(smooth).any()
     assert not planner_jerk._steps(np.abs(knot)).any()
     assert planner_jerk._steps(jump)[:, 0].tolist() == [i == 5 for i in range(12)]
+
+
+def test_the_grid_has_a_node_on_every_knot_and_no_step_over_one_and_a_half(ref_spline):
+    spline, robot = ref_spline
+    step = 1e-3
+    pd, _s, _m = path_dynamics(spline, robot.macro, step)
+    inner = spline.S[1:-1]
+    assert np.all(np.isin(inner, pd.S))  # the knots exactly, not near them
+    h = np.diff(pd.S)
+    assert h.max() <= 1.5 * step and h.min() >= 0.5 * step * (1 - 1e-9)
+    assert pd.S[0] == 0.0 and pd.S[-1] == spline.length
+
+
+def test_the_rows_read_the_paths_third_derivative_just_inside_each_end(ref_spline):
+    """Against a fine grid's one-sided differences: at a knot the two sides differ (a cubic's
+    θ‴ jumps there), and each interval's end has its own side, not the interval's mean."""
+    spline, robot = ref_spline
+    pd, _s, _m = path_dynamics(spline, robot.macro, 1e-3)
+    k = int(np.flatnonzero(np.isin(pd.S, spline.S[1:-1]))[0])  # a node on a knot
+    eps = 1e-6
+
+    def g(at: float) -> np.ndarray:  # d f_sh / dS over [at, at + eps]
+        fine, _s2, _m2 = path_dynamics(spline, robot.macro, S=np.array([at, at + eps]))
+        return (fine.f_sh[1] - fine.f_sh[0]) / eps
+
+    left, right = g(pd.S[k] - eps), g(pd.S[k])  # just before and just after the knot
+    assert np.max(np.abs(left - right)) > 0.05 * np.max(np.abs(right))  # it does jump
+    h = pd.S[k + 1] - pd.S[k]
+    for got, want in ((pd.ends[k - 1, 1, 0], left), (pd.ends[k, 0, 0], right)):
+        np.testing.assert_allclose(got, want, rtol=0.02, atol=0.02 * np.max(np.abs(want)))
+    mean = (pd.f_sh[k + 1] - pd.f_sh[k]) / h
+    names, _P, _Q, R, _Z, _L = rate_rows(pd, DriveLimits((2000.0, 2000.0), None))
+    np.testing.assert_allclose(R[k, 0], pd.ends[k, 0, 0])  # the rows take the end's side
+    assert not np.allclose(R[k, 0], mean)

@@ -39,6 +39,9 @@ class ArmPath(Protocol):
     @property
     def length(self) -> float: ...
 
+    @property
+    def breaks(self) -> np.ndarray: ...
+
     def derivatives(self, S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
@@ -61,6 +64,9 @@ class PathDynamics:
     theta: np.ndarray = field(compare=False)  # (N+1, 2) joint angles on the grid (rad)
     f_sp: np.ndarray = field(compare=False)  # (N+1, 2) dθ/dS
     f_sh: np.ndarray = field(compare=False)  # (N+1, 2) d²θ/dS²
+    # (N, 2 ends, 3, 2 joints): d/dS of f_sh, a and b just inside each interval's two ends
+    # (:func:`end_slopes`); None: the drive limits' rows take each interval's mean slope
+    ends: np.ndarray | None = field(default=None, compare=False)
 
     @property
     def n(self) -> int:
@@ -140,9 +146,22 @@ class PlanResult:
         return S, np.where(after, 0.0, np.maximum(v0 + u * tau, 0.0)), np.where(after, 0.0, u)
 
 
-def grid_for(length_m: float, step_m: float) -> np.ndarray:
+def grid_for(length_m: float, step_m: float, breaks: np.ndarray | None = None) -> np.ndarray:
+    """The planning grid: steps of at most ``step_m``, with the nearest node moved onto each of
+    the path's ``breaks`` (where its third derivative jumps: a cubic's knots). An interval
+    across a knot would give the rows the average of the two sides' θ‴, and the trajectory,
+    sampled finer, the larger side: up to 9 % over a jerk limit on the bracket with the speed
+    cap lifted, where the rows see each side on its own with a node there."""
     n = max(2, math.ceil(length_m / step_m - 1e-9))
-    return np.linspace(0.0, length_m, n + 1)
+    S = np.linspace(0.0, length_m, n + 1)
+    if breaks is None or n < 3:
+        return S
+    b = np.asarray(breaks, dtype=float)
+    b = b[(b > S[1] * 0.5) & (b < length_m - S[1] * 0.5)]  # (the ends are nodes already)
+    k = np.clip(np.rint(b / S[1]).astype(int), 1, n - 1)
+    out = S.copy()
+    out[k] = b  # breaks closer than a step share a node: the last one keeps it
+    return out if np.all(np.diff(out) > 0) else S
 
 
 def path_derivatives(
@@ -183,7 +202,7 @@ def path_dynamics(
 
     Returns (None, status, message) when the path is unreachable or singular.
     """
-    S = grid_for(spline.length, step_m) if S is None else np.asarray(S, dtype=float)
+    S = grid_for(spline.length, step_m, spline.breaks) if S is None else np.asarray(S, float)
     P, Ps, Pss = spline.derivatives(S)
     out = reach_violation(P, mp)
     if np.any(out):
@@ -211,14 +230,46 @@ def path_dynamics(
                 "and from the base"
             ),
         )
+    f_sp, f_sh, a, b = _coefficients(theta, Ps, Pss, mp)
+    c = np.zeros_like(a)  # G = 0: the arm moves in the horizontal plane
+    tau_max = mp.alpha * mp.tau_limit  # eq 11
+    ends = end_slopes(spline, mp, S, np.stack([f_sh, a, b], axis=1))
+    for arr in (S, a, b, c, tau_max, theta, f_sp, f_sh, ends):
+        arr.setflags(write=False)
+    return PathDynamics(S, a, b, c, tau_max, theta, f_sp, f_sh, ends), PlanStatus.OK, ""
+
+
+def _coefficients(
+    theta: np.ndarray, Ps: np.ndarray, Pss: np.ndarray, mp: MacroParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """f_sp, f_sh (eqs 9–10) and eq 14's a = M', b = C' at poses ``theta``."""
     f_sp, f_sh = path_derivatives(theta, Ps, Pss, mp)
     a = inverse_dynamics(theta, np.zeros_like(f_sp), f_sp, mp)  # M' = M f_sp (eq 14)
     b = inverse_dynamics(theta, f_sp, f_sh, mp)  # C' = M f_sh + c(θ, f_sp)
-    c = np.zeros_like(a)  # G = 0: the arm moves in the horizontal plane
-    tau_max = mp.alpha * mp.tau_limit  # eq 11
-    for arr in (S, a, b, c, tau_max, theta, f_sp, f_sh):
-        arr.setflags(write=False)
-    return PathDynamics(S, a, b, c, tau_max, theta, f_sp, f_sh), PlanStatus.OK, ""
+    return f_sp, f_sh, a, b
+
+
+_INSIDE = 1.0 / 8.0  # share of an interval the one-sided slopes at its ends reach in
+
+
+def end_slopes(spline: ArmPath, mp: MacroParams, S: np.ndarray, at_nodes: np.ndarray) -> np.ndarray:
+    """d/dS of f_sh, a and b (``at_nodes``: (N+1, 3, 2)) just inside each interval's two ends:
+    (N, 2, 3, 2), from the path again at 1/8 of the interval in from each end. The rate rows
+    hold at the ends, where the trajectory sees the path's θ‴ there; the interval's mean slope
+    is off by g′ h / 2 at each end (4 % of the star's jerk near its tips with the speed cap
+    lifted), a slope over the last eighth by g′ h / 16. With a node on every knot
+    (:func:`grid_for`) neither side reaches across one."""
+    h = np.diff(S)
+    eps = _INSIDE * h
+    inner = np.concatenate([S[:-1] + eps, S[1:] - eps])
+    P, Ps, Pss = spline.derivatives(inner)
+    _f_sp, f_sh, a, b = _coefficients(ik(P, mp), Ps, Pss, mp)
+    mid = np.stack([f_sh, a, b], axis=1)
+    n = len(h)
+    e = eps[:, None, None]
+    lo = (mid[:n] - at_nodes[:-1]) / e
+    hi = (at_nodes[1:] - mid[n:]) / e
+    return np.stack([lo, hi], axis=1)
 
 
 def grid_times(S: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -286,8 +337,9 @@ def _pass_under(
 
 def _sub_dynamics(pd: PathDynamics, sl: slice) -> PathDynamics:
     """The path dynamics on a slice of the grid."""
+    ends = None if pd.ends is None else pd.ends[sl.start : sl.stop - 1]  # the intervals
     return PathDynamics(pd.S[sl], pd.a[sl], pd.b[sl], pd.c[sl], pd.tau_max, pd.theta[sl],
-                        pd.f_sp[sl], pd.f_sh[sl])  # fmt: skip
+                        pd.f_sp[sl], pd.f_sh[sl], ends)  # fmt: skip
 
 
 def plan_paper(

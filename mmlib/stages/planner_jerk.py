@@ -146,9 +146,10 @@ def rate_rows(pd, limits: DriveLimits) -> Rows:
     """Names and coefficients of the rate rows Ṡ (P d + Q u + R x + Z) and their limits (m,).
 
     P (N+1, m) at the nodes; Q, R, Z (N, 2, m) per interval and end (0: node k, 1: node k+1),
-    the path's derivatives along S (g, a', b', c') taken as each interval's own slope: a cubic
-    spline's third derivative jumps at its knots, and a central difference there would hide
-    the larger side from the interval that has it.
+    the path's derivatives along S (g, a', b') just inside each end (``pd.ends``), else each
+    interval's own slope; c' as the interval's slope (zero in the horizontal plane). Never a
+    central difference: a cubic spline's third derivative jumps at its knots, and one there
+    would hide the larger side from the interval that has it.
     """
     S = np.asarray(pd.S, dtype=float)
     h = np.diff(S)[:, None]
@@ -162,22 +163,25 @@ def rate_rows(pd, limits: DriveLimits) -> Rows:
     def both(m: np.ndarray) -> np.ndarray:  # an interval array at both ends
         return np.stack([m, m], axis=1)
 
+    def inside(q: int, m: np.ndarray) -> np.ndarray:  # (N, 2 ends, joints): d/dS at each end
+        return both(slope(m)) if pd.ends is None else np.asarray(pd.ends[:, :, q, :])
+
     names: list[str] = []
     cols: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     lims: list[float] = []
     if limits.jerk_rad_s3 is not None:
-        g = slope(pd.f_sh)
+        g = inside(0, pd.f_sh)
         for i in range(2):
             names.append(f"jerk_M{i + 1}")
-            cols.append((pd.f_sp[:, i], 3.0 * ends(pd.f_sh)[:, :, i], both(g)[:, :, i],
+            cols.append((pd.f_sp[:, i], 3.0 * ends(pd.f_sh)[:, :, i], g[:, :, i],
                          np.zeros((len(h), 2))))  # fmt: skip
             lims.append(float(limits.jerk_rad_s3[i]))
     if limits.torque_rate_Nm_s is not None:
-        da, db, dc = slope(pd.a), slope(pd.b), slope(pd.c)
+        da, db, dc = inside(1, pd.a), inside(2, pd.b), slope(pd.c)
         for i in range(2):
             names.append(f"torque_rate_M{i + 1}")
-            q = both(da)[:, :, i] + 2.0 * ends(pd.b)[:, :, i]
-            cols.append((pd.a[:, i], q, both(db)[:, :, i], both(dc)[:, :, i]))
+            q = da[:, :, i] + 2.0 * ends(pd.b)[:, :, i]
+            cols.append((pd.a[:, i], q, db[:, :, i], both(dc)[:, :, i]))
             lims.append(float(limits.torque_rate_Nm_s[i]))
     P = np.stack([c[0] for c in cols], axis=-1)
     Q, R, Z = (np.stack([c[j] for c in cols], axis=-1) for j in (1, 2, 3))

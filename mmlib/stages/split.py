@@ -45,6 +45,12 @@ class Spline:
     def n_knots(self) -> int:
         return len(self.S)
 
+    @property
+    def breaks(self) -> np.ndarray:
+        """The knots' S: where the third derivative jumps (the planning grid has a node on
+        each)."""
+        return self.S
+
     def _segment(self, S: np.ndarray) -> np.ndarray:
         return np.clip(np.searchsorted(self.S, S, side="right"), 1, len(self.S) - 1)
 

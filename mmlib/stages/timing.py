@@ -111,6 +111,11 @@ class SpotPath:
     length: float = 0.0  # the contour's length: the domain of s
     kind: str = "cubic"  # cubic (C2) | pchip (C1, monotone by construction)
 
+    @property
+    def breaks(self) -> np.ndarray:
+        """The knots' s: where σ, and P_M(σ(s)) with it, changes piece."""
+        return self.sigma.x
+
     def S_of(self, s: np.ndarray) -> np.ndarray:
         return np.clip(self.sigma(np.clip(s, 0.0, self.length)), 0.0, self.spline.length)
 
