@@ -277,3 +277,12 @@ def test_loader_notes_go_to_stdout_on_success(tmp_path, capsys):
     assert any("2 separate paths" in n and "mmlib batch" in n for n in notes)
     assert main(["run", plate, "--quiet", "--summary", str(tmp_path / "s.json")]) == 0
     assert capsys.readouterr().out == ""
+
+
+def test_the_top_level_help_says_what_the_command_does_in_plain_words(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "the dual-arm simulation, headless (the interfaces are in docs/interfaces.md)." in text
+    assert "``" not in text

@@ -38,6 +38,11 @@ COMMANDS = (
 )
 
 
+def _first_paragraph(doc: str) -> str:
+    """A docstring's first paragraph as ``--help`` prints it: one line, no reST markup."""
+    return " ".join(doc.split("\n\n")[0].split()).replace("``", "")
+
+
 def _path(name: object) -> str:
     """A file name for the error line: a very long one keeps its start and its end."""
     text = str(name)
@@ -49,7 +54,7 @@ def build_parser(argv: Sequence[str] | None = None) -> Parser:
     so only its module is imported (the others are listed by name and help)."""
     words = list(sys.argv[1:] if argv is None else argv)
     chosen = next((w for w in words if not w.startswith("-")), None)
-    parser = Parser(prog="mmlib", description=(__doc__ or "").splitlines()[0])
+    parser = Parser(prog="mmlib", description=_first_paragraph(__doc__ or ""))
     parser.add_argument("--version", action="version", version=f"mmlib {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for name, module, text in COMMANDS:
