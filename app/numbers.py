@@ -52,7 +52,7 @@ def parse_number(text: str, what: str = "the value") -> float:
         v = float(t)
     except ValueError:
         raise UserInputError(
-            f"{what}: {text.strip()!r} is not a number (type e.g. 0.25, 2.5e-1, -3 or 1.5e5)"
+            f"{what}: {text.strip()!r} is not a number (type e.g. 0.25, 2.5e-1 or 1.5e5)"
         ) from None
     if not math.isfinite(v):
         raise UserInputError(f"{what}: {text.strip()!r} is not a finite number")
