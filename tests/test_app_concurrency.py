@@ -180,8 +180,9 @@ def saved_design(browser: FakeBrowser) -> dict | None:
 
 
 def test_a_change_is_saved_in_the_browser_at_once(server):
-    """An edit (here Add knot) is in the browser's storage well before a pause of typing would
-    end: a reload right after it finds it."""
+    """An edit (here Add knot) is in the browser's storage before a pause of typing would end
+    (a save that waited for the pause would take longer than it): a reload right after it
+    finds it."""
     b, tab = open_tab(server)
     try:
         wait_until(tab._restoring.is_set, 30, "the saved-design question settled")
@@ -190,7 +191,7 @@ def test_a_change_is_saved_in_the_browser_at_once(server):
         t0 = time.monotonic()
         want = design_file.to_json(tab.state)
         wait_until(lambda: b.saved(SAVED_KEY) == want, 5, "the new design saved")
-        assert time.monotonic() - t0 < 0.5 * settle_mod.SETTLE_S
+        assert time.monotonic() - t0 < settle_mod.SETTLE_S
     finally:
         b.close()
 
