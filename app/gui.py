@@ -193,8 +193,10 @@ class DesignerTab(TabBase):
     # =========================================================================================
     # what panels use (mmdesigner.panels.base.Tab)
     # =========================================================================================
-    def notify(self, title: str, body: str, *, error: bool = False) -> None:
-        self.notices.show(title, body, error=error, gen=self.worker.generation)
+    def notify(
+        self, title: str, body: str, *, error: bool = False, about: str | None = None
+    ) -> None:
+        self.notices.show(title, body, error=error, gen=self.worker.generation, about=about)
 
     # --- the design in force: one owner ----------------------------------------------------
     @property

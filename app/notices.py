@@ -1,5 +1,7 @@
 """A tab's notifications: an error stays on screen until a newer good result shows (then it is
-past, and goes), any other closes itself after a few seconds.
+past, and goes), any other closes itself after a few seconds. A refusal of a typed field
+replaces that field's earlier one (the value it named is gone from the field): refusals of
+one field retyped do not pile up.
 
 Each error is tagged with the generation of the newest computation asked for when it was said;
 :meth:`Notices.clear_before` removes those said before the good result's computation was asked
@@ -23,29 +25,35 @@ class Notices:
     def __init__(self, client: viser.ClientHandle) -> None:
         self.client = client
         self._lock = threading.Lock()  # a leaf: guards _errors only
-        self._errors: list[tuple[int, Any]] = []  # (generation asked for, handle), oldest first
+        # (generation asked for, what it is about or None, handle), oldest first
+        self._errors: list[tuple[int, str | None, Any]] = []
 
-    def show(self, title: str, body: str, *, error: bool, gen: int) -> None:
-        """Show a notification; an error one is kept until a result newer than ``gen``."""
+    def show(
+        self, title: str, body: str, *, error: bool, gen: int, about: str | None = None
+    ) -> None:
+        """Show a notification; an error one is kept until a result newer than ``gen``, or
+        until another error ``about`` the same thing (a typed field's key) replaces it."""
         h = self.client.add_notification(
             title,
             body,
             color="red" if error else "blue",
             auto_close_seconds=None if error else INFO_CLOSE_S,
         )
-        if error:
-            with self._lock:
-                self._errors.append((gen, h))
+        if not error:
+            return
+        with self._lock:
+            old = [e[2] for e in self._errors if about is not None and e[1] == about]
+            self._errors = [e for e in self._errors if about is None or e[1] != about]
+            self._errors.append((gen, about, h))
+        _remove(old)
 
     def clear_before(self, gen: int) -> int:
         """Remove the errors said before computation ``gen`` was asked for (a good result of
         it is shown); returns how many went."""
         with self._lock:
-            old = [h for g, h in self._errors if g < gen]
-            self._errors = [(g, h) for g, h in self._errors if g >= gen]
-        for h in old:
-            with contextlib.suppress(Exception):  # closed by the person, or the tab gone
-                h.remove()
+            old = [h for g, _a, h in self._errors if g < gen]
+            self._errors = [e for e in self._errors if e[0] >= gen]
+        _remove(old)
         return len(old)
 
     @property
@@ -53,3 +61,9 @@ class Notices:
         """How many error notifications are on screen (as far as the tab knows)."""
         with self._lock:
             return len(self._errors)
+
+
+def _remove(handles: list[Any]) -> None:
+    for h in handles:
+        with contextlib.suppress(Exception):  # closed by the person, or the tab gone
+            h.remove()

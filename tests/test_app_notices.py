@@ -50,3 +50,41 @@ def test_old_errors_go_when_a_newer_result_shows_and_newer_ones_stay(server):
         wait_until(lambda: REFUSED not in b.shown(), 10, "every refusal gone")
     finally:
         b.close()
+
+
+class _Handle:
+    def __init__(self, title: str) -> None:
+        self.title, self.removed = title, False
+
+    def remove(self) -> None:
+        self.removed = True
+
+
+class _Client:
+    def __init__(self) -> None:
+        self.handles: list[_Handle] = []
+
+    def add_notification(self, title, body, color, auto_close_seconds):
+        self.handles.append(_Handle(f"{title}: {body}"))
+        return self.handles[-1]
+
+    def on_screen(self) -> list[str]:
+        return [h.title for h in self.handles if not h.removed]
+
+
+def test_a_fields_refusals_retyped_do_not_pile_up():
+    """A typed field refused again replaces its earlier refusal; another field's, and errors
+    about nothing in particular, stay beside it."""
+    from mmdesigner.notices import Notices
+
+    client = _Client()
+    notices = Notices(client)
+    notices.show(REFUSED, "speed 0", error=True, gen=1, about="speed")
+    notices.show(REFUSED, "speed abc", error=True, gen=1, about="speed")
+    notices.show(REFUSED, "jerk -5", error=True, gen=1, about="jerk")
+    notices.show("Analysis failed", "x", error=True, gen=1)
+    notices.show("Analysis failed", "y", error=True, gen=1)
+    assert client.on_screen() == [f"{REFUSED}: speed abc", f"{REFUSED}: jerk -5",
+                                  "Analysis failed: x", "Analysis failed: y"]  # fmt: skip
+    assert notices.errors == 4
+    assert notices.clear_before(2) == 4 and client.on_screen() == []

@@ -317,7 +317,7 @@ class _Tab:
     def shown(self):
         return self._res
 
-    def notify(self, title, body, *, error=False):
+    def notify(self, title, body, *, error=False, about=None):
         self.notes.append((title, body))
 
 

@@ -55,7 +55,9 @@ class TabControls(Protocol):
     @property
     def closed(self) -> bool: ...
 
-    def notify(self, title: str, body: str, *, error: bool = False) -> None: ...
+    def notify(
+        self, title: str, body: str, *, error: bool = False, about: str | None = None
+    ) -> None: ...
 
     def guard(self, fn: Callable[[Any], None]) -> Callable[[Any], None]:
         """A widget callback that skips the tab's own writes, shows the tab's system and turns
@@ -226,7 +228,9 @@ class TabBase:
         (a session marks all its tabs first, so none writes while another's threads join)."""
         self._closed = True
 
-    def notify(self, title: str, body: str, *, error: bool = False) -> None:
+    def notify(
+        self, title: str, body: str, *, error: bool = False, about: str | None = None
+    ) -> None:
         self.client.add_notification(
             title, body, color="red" if error else "blue", auto_close_seconds=None if error else 6.0
         )
@@ -281,7 +285,7 @@ class TabBase:
             key,
             focused,
             restore or (lambda: self.restore_input(key)),
-            lambda title, body: self.notify(title, body, error=True),
+            lambda title, body: self.notify(title, body, error=True, about=key),
             errors=USER_ERRORS,
             skip=lambda: self.syncing or self._closed,
             at_pause=at_pause,

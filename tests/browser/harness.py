@@ -333,9 +333,9 @@ def notifications(tab):
     """The notifications the tab shows while inside, as (title, body, error)."""
     seen: list[tuple[str, str, bool]] = []
     real = tab.notify
-    tab.notify = lambda title, body, *, error=False: (
+    tab.notify = lambda title, body, *, error=False, about=None: (
         seen.append((title, body, error)),
-        real(title, body, error=error),
+        real(title, body, error=error, about=about),
     )
     try:
         yield seen

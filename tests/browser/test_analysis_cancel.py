@@ -128,9 +128,9 @@ def test_a_new_analysis_stops_the_running_one(server, page):
     real_notify, real_run = tab.notify, panel.run
     mc_running_at_press: list[bool] = []
 
-    def notify(title, body, *, error=False):
+    def notify(title, body, *, error=False, about=None):
         said.append(title)
-        real_notify(title, body, error=error)
+        real_notify(title, body, error=error, about=about)
 
     def run(kind):
         if kind == "speed":

@@ -21,9 +21,9 @@ def test_reload_mid_edit_keeps_contour_knots_and_parameters(server, page, monkey
     said: list[str] = []  # every tab's notification titles, the reloaded tabs' too
     real_notify = DesignerTab.notify
 
-    def notify(self, title, body, *, error=False):
+    def notify(self, title, body, *, error=False, about=None):
         said.append(title)
-        real_notify(self, title, body, error=error)
+        real_notify(self, title, body, error=error, about=about)
 
     monkeypatch.setattr(DesignerTab, "notify", notify)
     tab = only_tab(server)

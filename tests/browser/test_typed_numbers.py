@@ -89,9 +89,9 @@ class Recorder:
         self._owner, self._attr, self._worker = owner, submit_attr, worker
         real_notify, real_submit = tab.notify, getattr(owner, submit_attr)
 
-        def notify(title, body, *, error=False):
+        def notify(title, body, *, error=False, about=None):
             self.notes.append((title, body, error))
-            real_notify(title, body, error=error)
+            real_notify(title, body, error=error, about=about)
 
         def submit(x, *a, **k):
             self.submitted.append(design(x))

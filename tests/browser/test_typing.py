@@ -43,9 +43,9 @@ def notes(server):
     seen: list[tuple[str, str, bool]] = []
     real = tab.notify
 
-    def record(title: str, body: str, *, error: bool = False) -> None:
+    def record(title: str, body: str, *, error: bool = False, about: str | None = None) -> None:
         seen.append((title, body, error))
-        real(title, body, error=error)
+        real(title, body, error=error, about=about)
 
     tab.notify = record  # (the tab looks it up at each call)
     yield seen
@@ -291,7 +291,10 @@ def test_dual_arm_field_typed_key_by_key(server, page):
     vmax = da.params_panel.i_v
     seen: list[tuple[str, str]] = []
     real = da.notify
-    da.notify = lambda title, body, error=False: (seen.append((title, body)), real(title, body))
+    da.notify = lambda title, body, error=False, about=None: (
+        seen.append((title, body)),
+        real(title, body, error=error, about=about),
+    )
     try:
         page.get_by_role("tab", name="Dual arm").click()
         wait_until(lambda: not da.worker.busy and da.shown is not None, 60, "a dual-arm result")
