@@ -264,11 +264,11 @@ def end_slopes(spline: ArmPath, mp: MacroParams, S: np.ndarray, at_nodes: np.nda
     inner = np.concatenate([S[:-1] + eps, S[1:] - eps])
     P, Ps, Pss = spline.derivatives(inner)
     _f_sp, f_sh, a, b = _coefficients(ik(P, mp), Ps, Pss, mp)
-    mid = np.stack([f_sh, a, b], axis=1)
+    near = np.stack([f_sh, a, b], axis=1)  # just inside each interval's start, then its end
     n = len(h)
     e = eps[:, None, None]
-    lo = (mid[:n] - at_nodes[:-1]) / e
-    hi = (at_nodes[1:] - mid[n:]) / e
+    lo = (near[:n] - at_nodes[:-1]) / e
+    hi = (at_nodes[1:] - near[n:]) / e
     return np.stack([lo, hi], axis=1)
 
 

@@ -835,7 +835,6 @@ def third_order(
     ratios = prob.ratios(x, u, vals)
     counts = _counts(prob, vals)
     free = base.duration if unlimited_s is None else unlimited_s
-    x_free = base.drive.x_free if base.drive is not None else np.asarray(base.x, dtype=float)
     report = DriveReport(_binding(ratios, counts), free, float(t[-1]), ratios, it, limits,
                          np.asarray(x_hi, dtype=float), x_free, share, basis)  # fmt: skip
     return x, u, t, report
