@@ -35,7 +35,7 @@ from mmlib.errors import UserInputError
 from mmlib.model.dynamics import tip_accel_limit, tip_jerk_limit
 from mmlib.model.params import RobotParams
 from mmlib.pipeline import PipelineResult, automatic_knots, plan_contour, run
-from mmlib.planning.planners import limited
+from mmlib.planning.planners import drive_limits, limited
 from mmlib.result import Result, Status
 from mmlib.stages.contour import Contour
 from mmlib.stages.cut import is_hole, kerf_offset, with_leads
@@ -556,7 +556,8 @@ class _Job:
                                f"{fc.max_offset_m * 1e3:.2f} mm, field ±{field * 1e3:.2f} mm{_less(p)}) "
                                f"around s = {a * 1e3:.0f}–{b * 1e3:.0f} mm of the job: add knots "
                                "(a smaller knot spacing) or split the contour", path=jp)  # fmt: skip
-        pd, st, msg = path_dynamics(path or spline, robot.macro, p.grid_step_m)
+        pd, st, msg = path_dynamics(path or spline, robot.macro, p.grid_step_m,
+                                    ends=drive_limits(p).active)  # fmt: skip
         if pd is None:
             return self.result(st.value, msg, path=jp)
         s_grid = pd.S if path is not None else spline.S_to_s(pd.S)

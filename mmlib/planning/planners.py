@@ -28,7 +28,7 @@ def plan_spline(
     under the design's planner, speed cap, grid and drive limits: (pd, plan, status, message);
     pd and plan are None when the path dynamics fail. ``prior``: the last plan of the same
     design before a small change (:func:`plan_under`)."""
-    pd, st, msg = path_dynamics(spline, macro, params.grid_step_m)
+    pd, st, msg = path_dynamics(spline, macro, params.grid_step_m, ends=drive_limits(params).active)
     if pd is None:
         return None, None, st.value, msg
     plan = plan_under(pd, params, None, check, prior)

@@ -197,8 +197,12 @@ def path_dynamics(
     mp: MacroParams,
     step_m: float = DEFAULT_GRID_STEP_M,
     S: np.ndarray | None = None,
+    *,
+    ends: bool = True,
 ) -> tuple[PathDynamics | None, PlanStatus, str]:
-    """Evaluate eqs 9–14 on a grid of step ``step_m`` along the macro path.
+    """Evaluate eqs 9–14 on a grid of step ``step_m`` along the macro path; ``ends``: with the
+    one-sided slopes the drive limits' rows read (:func:`end_slopes`; a plan without those
+    limits does not need them).
 
     Returns (None, status, message) when the path is unreachable or singular.
     """
@@ -233,10 +237,11 @@ def path_dynamics(
     f_sp, f_sh, a, b = _coefficients(theta, Ps, Pss, mp)
     c = np.zeros_like(a)  # G = 0: the arm moves in the horizontal plane
     tau_max = mp.alpha * mp.tau_limit  # eq 11
-    ends = end_slopes(spline, mp, S, np.stack([f_sh, a, b], axis=1))
-    for arr in (S, a, b, c, tau_max, theta, f_sp, f_sh, ends):
-        arr.setflags(write=False)
-    return PathDynamics(S, a, b, c, tau_max, theta, f_sp, f_sh, ends), PlanStatus.OK, ""
+    slopes = end_slopes(spline, mp, S, np.stack([f_sh, a, b], axis=1)) if ends else None
+    for arr in (S, a, b, c, tau_max, theta, f_sp, f_sh, slopes):
+        if arr is not None:
+            arr.setflags(write=False)
+    return PathDynamics(S, a, b, c, tau_max, theta, f_sp, f_sh, slopes), PlanStatus.OK, ""
 
 
 def _coefficients(
