@@ -588,8 +588,8 @@ def _moved_knot(design: Design, robot: RobotParams, by_m: float):
 
 @pytest.mark.skipif(planner_jerk.highspy is None, reason="the warm start needs highspy")
 def test_a_replan_after_a_small_change_is_one_small_program_from_the_last_plan(monkeypatch):
-    """What the designer does when a knot moves or a limit changes: the last plan under the
-    limits (``prior``) makes the replan one program, from its basis, on the rows that bind
+    """What a study or a script does when a knot moves or a limit changes: the last plan under
+    the limits (``prior``) makes the replan one program, from its basis, on the rows that bind
     near it (under half the full program's), and the plan is the cold sequence's to 0.5 %,
     the rate rows held on the grid."""
     import highspy
@@ -625,6 +625,54 @@ def test_a_replan_after_a_small_change_is_one_small_program_from_the_last_plan(m
         full = 2 * (new_pd.n + 1) + 19 * new_pd.n  # a full program: torques, 19 per interval
         assert 0 < max(rows) < 0.5 * full, (rows, full)
         assert all(v <= 1.0 + 1e-6 for v in warm.drive.peak_ratio.values())
+
+
+def test_the_rows_an_answer_passes_bring_their_families_beside_them():
+    """A program that left rows out and whose answer passes one adds the rows of its kind at
+    the nodes beside it, and, with families, the other end and side of the same limit at
+    those intervals: the rows that pass next, each round costing a solve."""
+    keys = np.arange(16)
+    family = np.repeat([100, 101, 102, 200], 4)  # four rows per limit and interval
+    keep = np.zeros(16, dtype=bool)
+    passed = np.array([1])
+    keep[passed] = True
+    own = planner_jerk._beside(keys, passed, keep)
+    assert own.tolist() == [0, 1, 2, 3]  # keys 1 ± 2
+    fam = planner_jerk._beside(family, passed, keep)
+    assert fam.tolist() == list(range(12))  # intervals 100 ± 2 of that limit, not the other
+
+
+@pytest.mark.skipif(planner_jerk.highspy is None, reason="the warm start needs highspy")
+def test_a_moved_knot_on_the_star_replans_in_two_solves(monkeypatch):
+    """The star's middle knot moved 0.5 mm: the warm replan's answer passes rows of one limit
+    near the knot at one end of an interval, then, added alone, at the other; with the rows'
+    families the second solve adds both, and there is no third."""
+    import highspy
+
+    c = load_contour(ROOT / "assets/contours/star.svg")
+    p = Params.defaults(**TARGET)
+    robot = p.robot(RobotParams())
+    design = Design(c, p)
+    spline, _ = make_split(design, robot)
+    pd, _s, _m = path_dynamics(spline, robot.macro, spline.length / 1000)
+    limits = DriveLimits(*TARGET.values())
+    last = with_limits(pd, plan_optimal(pd, None), limits, np.full(pd.n + 1, np.inf))
+    moved_spline = _moved_knot(design, robot, 0.5e-3)
+    moved, _s, _m = path_dynamics(moved_spline, robot.macro, moved_spline.length / 1000)
+    runs: list[int] = []
+    real = highspy.Highs.run
+
+    def counting(self):
+        runs.append(self.getNumRow())
+        return real(self)
+
+    monkeypatch.setattr(highspy.Highs, "run", counting)
+    cap = np.full(moved.n + 1, np.inf)
+    warm = with_limits(moved, plan_optimal(moved, None), limits, cap, prior=last)
+    monkeypatch.setattr(highspy.Highs, "run", real)
+    assert warm.ok and warm.drive.iterations == 1
+    assert len(runs) == 2, runs
+    assert all(v <= 1.0 + 1e-6 for v in warm.drive.peak_ratio.values())
 
 
 def _closed_square():

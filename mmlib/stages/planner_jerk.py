@@ -42,7 +42,7 @@ import importlib
 import importlib.util
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import sparse
@@ -188,6 +188,59 @@ def rate_rows(pd, limits: DriveLimits) -> Rows:
     return names, P, Q, R, Z, np.asarray(lims)
 
 
+class _Keys(NamedTuple):
+    keys: np.ndarray  # each row's own
+    family: np.ndarray  # shared by the rows of one limit at one interval (:class:`_Blocks`)
+
+
+class _Blocks:
+    """A program's rows, block by block, each block's rows with as many entries (their columns
+    and values, one array per entry) and keys ``block·stride + index`` (a basis carries over to
+    a later program by them), put together as CSR at once: no COO to sort and sum (a
+    millisecond of a warm replan's ten). A row's family key ``family·stride + index`` is
+    shared by the rows of one limit at one interval (its two ends and two sides): where the
+    answer of a program passes one, it moved there, and the others pass next."""
+
+    def __init__(self, stride: int) -> None:
+        self.stride = stride
+        self.cols: list[np.ndarray] = []
+        self.vals: list[np.ndarray] = []
+        self.lo: list[np.ndarray] = []
+        self.hi: list[np.ndarray] = []
+        self.keys: list[np.ndarray] = []
+        self.family: list[np.ndarray] = []
+
+    def add(
+        self, block: int, idx: np.ndarray, cols: tuple, vals: tuple, lo, hi,
+        family: int | None = None,
+    ) -> None:  # fmt: skip
+        n = len(idx)
+        c_out = np.empty((n, len(cols)), dtype=np.int32)
+        v_out = np.empty((n, len(vals)))
+        for i, (c, v) in enumerate(zip(cols, vals, strict=True)):
+            c_out[:, i] = c
+            v_out[:, i] = v
+        self.cols.append(c_out)
+        self.vals.append(v_out)
+        lo_out, hi_out = np.empty(n), np.empty(n)
+        lo_out[:] = lo
+        hi_out[:] = hi
+        self.lo.append(lo_out)
+        self.hi.append(hi_out)
+        self.keys.append(block * self.stride + idx)
+        self.family.append((block if family is None else family) * self.stride + idx)
+
+    def program(self, nv: int) -> tuple[sparse.csr_array, np.ndarray, np.ndarray, _Keys]:
+        """The rows' matrix (columns ascending in each row), bounds and keys."""
+        widths = np.concatenate([np.full(len(c), c.shape[1]) for c in self.cols])
+        indptr = np.concatenate([[0], np.cumsum(widths)]).astype(np.int32)
+        indices = np.concatenate([c.ravel() for c in self.cols])
+        data = np.concatenate([v.ravel() for v in self.vals])
+        A = sparse.csr_array((data, indices, indptr), shape=(len(widths), nv))
+        cat = np.concatenate
+        return A, cat(self.lo), cat(self.hi), _Keys(cat(self.keys), cat(self.family))
+
+
 @dataclass(frozen=True)
 class _Problem:
     """The discretised third-order problem on one grid (see the module's docstring)."""
@@ -236,46 +289,25 @@ class _Problem:
         f = np.where(start | stop, 3.0, 1.0)
         xi = lambda k: k  # noqa: E731 - the variables: x_0..x_N, then u_0..u_N
         ui = lambda k: N1 + k  # noqa: E731
-        rows, cols, vals, lo, hi = [], [], [], [], []
-        keys: list[np.ndarray] = []  # each row's block and index: a basis carries over by them
-        key = lambda block, idx: block * (N1 + 1) + idx  # noqa: E731
-        r = 0
+        rows = _Blocks(N1 + 1)
         k = np.arange(n)
         # x_k+1 − x_k − ΔS_k (w_k u_k + w'_k u_k+1) = 0, the rest intervals' 3/2 on the moving node
         wl = np.where(start, 0.0, np.where(stop, 1.5, 1.0)) * h
         wr = np.where(stop, 0.0, np.where(start, 1.5, 1.0)) * h
-        for cidx, cv in ((xi(k + 1), 1.0), (xi(k), -1.0), (ui(k), -wl), (ui(k + 1), -wr)):
-            rows.append(r + k)
-            cols.append(cidx)
-            vals.append(np.broadcast_to(cv, k.shape))
-        lo.append(np.zeros(n))
-        hi.append(np.zeros(n))
-        keys.append(key(0, k))
-        r += n
+        one = np.ones(n)
+        rows.add(0, k, (xi(k), xi(k + 1), ui(k), ui(k + 1)), (-one, one, -wl, -wr), 0.0, 0.0)
         # the speed bound between the nodes: x(σ) peaks under x_k + ΔS u_k (and x_k+1 − ΔS u_k+1),
         top = np.fmin(self.x_hi[:-1], self.x_hi[1:])
         # and over zero: x(σ) stays above x_k + ΔS u_k (x_k+1 − ΔS u_k+1) where it dips
-        for blk, (xc, uc, sign) in enumerate(((xi(k), ui(k), 1.0), (xi(k + 1), ui(k + 1), -1.0))):
-            rows += [r + k, r + k]
-            cols += [xc, uc]
-            vals += [np.ones(n), sign * h]
-            lo.append(np.zeros(n))
-            hi.append(top)
-            keys.append(key(1 + blk, k))
-            r += n
+        rows.add(1, k, (xi(k), ui(k)), (one, h), 0.0, top)
+        rows.add(2, k, (xi(k + 1), ui(k + 1)), (one, -h), 0.0, top)
         # torques at the nodes (eq 14): −τ − c ≤ a u + b x ≤ τ − c
         kk = np.arange(N1)
         m_rates = len(self.names)
         for i in range(2):
-            if kinds is not None and not kinds[m_rates + i]:
-                continue
-            rows += [r + kk, r + kk]
-            cols += [ui(kk), xi(kk)]
-            vals += [self.a[:, i], self.b[:, i]]
-            lo.append(-self.tau[i] - self.c[:, i])
-            hi.append(self.tau[i] - self.c[:, i])
-            keys.append(key(3 + i, kk))
-            r += N1
+            if kinds is None or kinds[m_rates + i]:
+                rows.add(3 + i, kk, (xi(kk), ui(kk)), (self.b[:, i], self.a[:, i]),
+                         -self.tau[i] - self.c[:, i], self.tau[i] - self.c[:, i])  # fmt: skip
         # rate rows at both ends of every interval: |P d + Q u + R x + Z| ≤ L / √x of the node
         # whose Ṡ the row has, L / √x replaced by its tangent at x̂ = x̄ there (L / √x is convex,
         # so the tangent lies under it for every x: the rows hold the true limit, and at x = x̄
@@ -286,7 +318,7 @@ class _Problem:
         for end in (0, 1):
             m = k + end
             # a move from (into) rest: its S⃛ against the moving node's speed; Q, R, Z vanish
-            # at the node at rest
+            # at the node at rest (so its x is the moving node's alone)
             mv = np.where(start, k + 1, np.where(stop, k, m))
             keep = x_tan[mv] > _X_TINY
             kq, mq, vq = k[keep], m[keep], mv[keep]
@@ -301,18 +333,14 @@ class _Problem:
                 bound = 1.5 * lim / np.sqrt(xt)
                 p = self.P[mq, j] * inv
                 q, rr_, z = (c[kq, end, j] for c in (self.Q, self.R, self.Z))
+                # d = (u_k+1 − u_k) / ΔS, and Q u of the row's own node
+                u_k, u_k1 = (-p + q * live, p) if end == 0 else (-p, p + q * live)
                 for side, sign in enumerate((1.0, -1.0)):
-                    rr = r + np.arange(len(kq))
-                    rows += [rr, rr, rr, rr, rr]
-                    cols += [ui(kq + 1), ui(kq), ui(mq), xi(mq), xi(vq)]
-                    vals += [p, -p, q * live, rr_ * live, sign * slope_]
-                    lo.append(-bound - z * live)
-                    hi.append(bound - z * live)
-                    keys.append(key(5 + 2 * (end * len(self.names) + j) + side, kq))
-                    r += len(kq)
-        A = sparse.csr_array(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, 2 * N1)
-        )
+                    rows.add(5 + 2 * (end * len(self.names) + j) + side, kq,
+                             (xi(vq), ui(kq), ui(kq + 1)),
+                             (rr_ * live + sign * slope_, u_k, u_k1),
+                             -bound - z * live, bound - z * live, _FAMILY + j)  # fmt: skip
+        A, lo, hi, keys = rows.program(2 * N1)
         xb = np.maximum(self.x_hi, 0.0)
         if self.x0 > xb[0] + 1e-12 or self.xn > xb[n] + 1e-12:
             return None
@@ -327,8 +355,7 @@ class _Problem:
         lb[:N1][rest] = np.minimum(lb[:N1][rest], 0.0)
         ub[:N1][rest] = lb[:N1][rest]
         cost = np.concatenate([-_time_weights(self.S, x_bar), np.zeros(N1)])
-        z = _solve_lp(cost, A, np.concatenate(lo), np.concatenate(hi), Bounds(lb, ub),
-                      np.concatenate(keys), warm, near)  # fmt: skip
+        z = _solve_lp(cost, A, lo, hi, Bounds(lb, ub), keys.keys, warm, near, keys.family)
         if z is None:
             return None
         x = np.clip(z[:N1], 0.0, ub[:N1])
@@ -410,14 +437,21 @@ def _codes(statuses: Any) -> np.ndarray:
     return np.fromiter((s.value for s in statuses), dtype=np.int8, count=len(statuses))
 
 
-def _basis(cols: np.ndarray, rows: np.ndarray):
+def _statuses_by_code() -> np.ndarray:
+    """HighsBasisStatus's members indexed by their codes (an object array: a basis's
+    thousands of statuses are then one fancy index, not a Python loop)."""
     table = list(highspy.HighsBasisStatus.__members__.values())
-    by_code = [None] * (1 + max(int(t) for t in table))
+    out = np.empty(1 + max(int(t) for t in table), dtype=object)
     for t in table:
-        by_code[int(t)] = t
+        out[int(t)] = t
+    return out
+
+
+def _basis(cols: np.ndarray, rows: np.ndarray):
+    by_code = _statuses_by_code()
     out = highspy.HighsBasis()
-    out.col_status = [by_code[i] for i in cols.tolist()]
-    out.row_status = [by_code[i] for i in rows.tolist()]
+    out.col_status = by_code[cols].tolist()
+    out.row_status = by_code[rows].tolist()
     out.valid = True
     return out
 
@@ -431,17 +465,20 @@ _NEAR_USE = 0.8
 _NEAR_AGAIN = 0.95
 _NEAR_ROUNDS = 8
 _BESIDE = 2
+_FAMILY = 5  # a rate row's family block is _FAMILY + its limit's index (the others': their own)
 
 
 def _solve_lp(
     cost: np.ndarray, A, lo: np.ndarray, hi: np.ndarray, bounds: Bounds, keys: np.ndarray,
-    warm: _Warm | None, near: np.ndarray | None = None,
+    warm: _Warm | None, near: np.ndarray | None = None, family: np.ndarray | None = None,
 ) -> np.ndarray | None:  # fmt: skip
     """The program's optimum, from ``warm``'s basis where highspy is installed, else by
     scipy's HiGHS; None when it fails. With ``near`` (a point close to the optimum) HiGHS
     sees the rows that bind near it, then, added to the same solver (which keeps its basis),
-    the others that the answer passes, until it passes none: the same optimum from a program
-    a third the size (most rows of the full one are rate rows far from their limits)."""
+    the others that the answer passes and their families' (``family``, :class:`_Blocks`; by
+    default each row its own) beside them, until it passes none: the same optimum from a
+    program a third the size (most rows of the full one are rate rows far from their
+    limits)."""
     if highspy is None or warm is None:
         return _lp(cost, A, lo, hi, bounds)
     A = sparse.csr_array(A)
@@ -470,7 +507,7 @@ def _solve_lp(
             warm.rows = _widen(rows, sub, len(keys))
             return z
         passed = np.flatnonzero(out | (~keep & (_use(r, lo, hi) >= _NEAR_AGAIN)))
-        more = _beside(keys, passed, keep)
+        more = _beside(keys if family is None else family, passed, keep)
         if i == _NEAR_ROUNDS - 2:  # the last round: every row left, from the basis so far
             more = np.flatnonzero(~keep)
         keep[more] = True
@@ -482,17 +519,15 @@ def _solve_lp(
 
 
 def _beside(keys: np.ndarray, rows: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """``rows`` and, of the rows the program left out, those of the same kind at the _BESIDE
-    nodes either side of each (consecutive keys): where the answer passed a row it moved,
-    and the rows beside it pass next, each round of rows costing a solve (on the benchmark's
-    replans, four rounds became two)."""
+    """``rows`` and, of the rows the program left out, those of the same kind (or family) at
+    the _BESIDE nodes either side of each (consecutive keys): where the answer passed a row it
+    moved, and the rows beside it pass next, each round of rows costing a solve (on the
+    benchmark's replans, four rounds became two, and with the families one)."""
     if len(rows) == 0:
         return rows
-    order = np.argsort(keys, kind="stable")
     want = (keys[rows][:, None] + np.arange(-_BESIDE, _BESIDE + 1)[None, :]).ravel()
-    at = np.clip(np.searchsorted(keys[order], want), 0, len(keys) - 1)
-    hit = order[at][keys[order[at]] == want]
-    return np.union1d(rows, hit[~keep[hit]])
+    hit = np.flatnonzero(np.isin(keys, want) & ~keep)
+    return np.union1d(rows, hit)
 
 
 def _statuses(
