@@ -743,14 +743,14 @@ def test_a_trajectory_that_passes_a_limit_is_said_so_with_where_and_how_far():
 
 
 def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
-    """A 20 mm tooth 4 mm wide on a 200 mm line: the arm's spline passes under it while the spot
-    runs up and down, so the spot timing's map σ is PCHIP's (C1, a C2 cubic would run
-    backwards), and P_M(σ(s)) steps in curvature at its knots: no speed but zero holds that."""
-    drawing = tmp_path / "tooth.csv"
-    drawing.write_text("x_mm,y_mm\n800,0\n900,0\n902,20\n904,0\n1000,0\n")
+    """The unsplit baseline on the star (the tolerance raised over its spot error): the arm
+    follows the drawn polyline, whose corners step its curvature, and no speed but zero
+    holds a jerk limit there."""
+    drawing = ROOT / "assets/contours/star.svg"
     summary = tmp_path / "s.json"
     r = subprocess.run(
-        [sys.executable, "-m", "mmlib.cli", "run", str(drawing), "--summary", str(summary)],
+        [sys.executable, "-m", "mmlib.cli", "run", str(drawing), "--no-split",
+         "--tolerance", "10", "--summary", str(summary)],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
@@ -761,8 +761,28 @@ def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
         kind, joint = o["limit"].rsplit("_M", 1)
         assert o["max"] == pytest.approx(peaks[kind][int(joint) - 1], abs=0.1)
         assert o["max"] > 1.01 * o["limit_value"]
-    lines = r.stderr.strip().splitlines()
+    lines = [x for x in r.stderr.strip().splitlines() if not x.startswith("note: ")]
     assert len(lines) == 1 and lines[0].startswith("warning: drive limits: ")
+
+
+@pytest.mark.parametrize("speed", [0.53, None])
+def test_a_narrow_detour_under_the_arms_spline_holds_the_limits(tmp_path, speed):
+    """A 20 mm tooth 4 mm wide on a 200 mm line: the arm's spline passes under it while the
+    spot runs up and down, and the C2 cubic spot timing map through the knots would run
+    backwards. PCHIP's map (C1) stepped P_M(σ(s))'s curvature at its knots, and the
+    trajectory passed joint 2's jerk limit 22×; the monotone C2 map holds every limit."""
+    drawing = tmp_path / "tooth.csv"
+    drawing.write_text("x_mm,y_mm\n800,0\n900,0\n902,20\n904,0\n1000,0\n")
+    design = Design(load_contour(drawing),
+                    Params.defaults(planner="optimal", speed_cap_m_s=speed))  # fmt: skip
+    spline, _ = make_split(design, design.params.robot(RobotParams()))
+    path = spot_path(design.contour, spline)
+    assert path.kind == "monotone" and not path.curvature_steps
+    res = run(design)
+    assert res.status.value == "ok", res.message
+    assert res.summary["within_drive_limits"] is True, res.summary["drive_limits_over"]
+    jerk, rate = rate_peaks(res.traj.t, res.traj.alpha, res.traj.tau)
+    assert np.all(jerk <= 1.01 * 2000.0) and np.all(rate <= 1.01 * np.array([1e4, 3e3]))
 
 
 @pytest.mark.parametrize("name", ["star.svg", "bracket.svg"])

@@ -126,3 +126,35 @@ def test_the_map_matches_scipy_cubic_spline():
     mono = Hermite(x, y, _pchip_slopes(x, y))
     assert np.all(mono(s, 1) > 0)
     np.testing.assert_allclose(mono(x), y, atol=1e-15)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_where_the_c2_map_runs_backwards_the_monotone_one_is_c2_and_monotone(periodic):
+    """Knots whose mean slopes drop from 1 to 0.03 and back (the arm's spline under a narrow
+    detour of the contour): scipy's C2 spline through them runs backwards, PCHIP stays
+    monotone but is only C1, and the map with free knots inside each interval is both."""
+    from scipy.interpolate import CubicSpline
+
+    from mmlib.stages.timing import _monotone_c2
+
+    x = np.array([0.0, 0.05, 0.1, 0.15, 0.163, 0.2, 0.25, 0.3])
+    slopes = np.array([1.0, 1.0, 1.05, 0.03, 1.07, 1.0, 1.0])
+    y = np.concatenate([[0.0], np.cumsum(np.diff(x) * slopes)])
+    trend = y[-1] / x[-1]
+    bc = "periodic" if periodic else "natural"
+    c2 = CubicSpline(x, y - trend * x, bc_type=bc)
+    s = np.linspace(0.0, x[-1], 20001)
+    assert np.min(c2(s, 1) + trend) < 0.0  # runs backwards
+    mono = _monotone_c2(x, y, periodic)
+    assert mono is not None
+    np.testing.assert_allclose(mono(x), y, atol=1e-15)  # through the knots
+    assert np.min(mono(s, 1)) > 0.0
+    inner = mono.x[1:-1]
+    for nu in (1, 2):  # σ' and σ'' continuous at every piece's ends
+        left, right = mono(inner - 1e-12, nu), mono(inner + 1e-12, nu)
+        np.testing.assert_allclose(left, right, atol=1e-6 * np.max(np.abs(mono(s, nu))))
+    if periodic:
+        for nu in (1, 2):
+            scale = np.max(np.abs(mono(s, nu)))
+            ends = mono(np.array([0.0, x[-1]]), nu)
+            assert ends[0] == pytest.approx(ends[1], abs=1e-9 * scale)

@@ -42,6 +42,9 @@ class ArmPath(Protocol):
     @property
     def breaks(self) -> np.ndarray: ...
 
+    @property
+    def curvature_steps(self) -> bool: ...
+
     def derivatives(self, S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
@@ -67,6 +70,9 @@ class PathDynamics:
     # (N, 2 ends, 3, 2 joints): d/dS of f_sh, a and b just inside each interval's two ends
     # (:func:`end_slopes`); None: the drive limits' rows take each interval's mean slope
     ends: np.ndarray | None = field(default=None, compare=False)
+    # whether the path's curvature may step (a polyline's corners, a C1 map); a C2 path's
+    # never does, and the drive limits' rows then hold everywhere (planner_jerk._path_share)
+    curvature_steps: bool = True
 
     @property
     def n(self) -> int:
@@ -241,7 +247,8 @@ def path_dynamics(
     for arr in (S, a, b, c, tau_max, theta, f_sp, f_sh, slopes):
         if arr is not None:
             arr.setflags(write=False)
-    return PathDynamics(S, a, b, c, tau_max, theta, f_sp, f_sh, slopes), PlanStatus.OK, ""
+    steps = bool(getattr(spline, "curvature_steps", True))
+    return PathDynamics(S, a, b, c, tau_max, theta, f_sp, f_sh, slopes, steps), PlanStatus.OK, ""
 
 
 def _coefficients(
@@ -344,7 +351,7 @@ def _sub_dynamics(pd: PathDynamics, sl: slice) -> PathDynamics:
     """The path dynamics on a slice of the grid."""
     ends = None if pd.ends is None else pd.ends[sl.start : sl.stop - 1]  # the intervals
     return PathDynamics(pd.S[sl], pd.a[sl], pd.b[sl], pd.c[sl], pd.tau_max, pd.theta[sl],
-                        pd.f_sp[sl], pd.f_sh[sl], ends)  # fmt: skip
+                        pd.f_sp[sl], pd.f_sh[sl], ends, pd.curvature_steps)  # fmt: skip
 
 
 def plan_paper(

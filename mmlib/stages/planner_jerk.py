@@ -850,7 +850,8 @@ def third_order(
     n = len(pd.S) - 1
     share = np.ones((n, len(names))) if share is None else np.asarray(share, dtype=float)
     x_free = base.drive.x_free if base.drive is not None else np.asarray(base.x, dtype=float)
-    share = np.maximum(share, _path_share(R, Z, L, x_free))
+    if pd.curvature_steps:  # (a C2 path's rows hold at some speed everywhere)
+        share = np.maximum(share, _path_share(R, Z, L, x_free))
     prob = _Problem(
         np.asarray(pd.S, dtype=float), pd.a, pd.b, pd.c, np.asarray(pd.tau_max, dtype=float),
         names, P, Q, R, Z, L * _MARGIN, np.asarray(x_hi, dtype=float), v0**2, vn**2, share,

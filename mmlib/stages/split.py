@@ -51,6 +51,12 @@ class Spline:
         each)."""
         return self.S
 
+    @property
+    def curvature_steps(self) -> bool:
+        """Whether the curvature may step: the unsplit polyline's (no moments) at its corners;
+        a cubic spline through the knots is C2."""
+        return bool(np.all(np.asarray(self.M) == 0.0))
+
     def _segment(self, S: np.ndarray) -> np.ndarray:
         return np.clip(np.searchsorted(self.S, S, side="right"), 1, len(self.S) - 1)
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
@@ -109,12 +110,17 @@ class SpotPath:
     spline: Spline = field(compare=False)
     sigma: Hermite = field(compare=False)  # S = σ(s), C2 (or C1 when PCHIP had to be used)
     length: float = 0.0  # the contour's length: the domain of s
-    kind: str = "cubic"  # cubic (C2) | pchip (C1, monotone by construction)
+    kind: str = "cubic"  # cubic (C2) | monotone (C2, free knots inside) | pchip (C1)
 
     @property
     def breaks(self) -> np.ndarray:
         """The knots' s: where σ, and P_M(σ(s)) with it, changes piece."""
         return self.sigma.x
+
+    @property
+    def curvature_steps(self) -> bool:
+        """Whether P_M(σ(s)) may step in curvature: at the knots of a C1 map (PCHIP's)."""
+        return self.kind == "pchip" or self.spline.curvature_steps
 
     def S_of(self, s: np.ndarray) -> np.ndarray:
         return np.clip(self.sigma(np.clip(s, 0.0, self.length)), 0.0, self.spline.length)
@@ -138,9 +144,92 @@ class SpotPath:
         return P, Ps * d1[..., None], Pss * (d1 * d1)[..., None] + Ps * d2[..., None]
 
 
+_PARTS = 3  # pieces per knot interval of the monotone C2 map (two free knots in each)
+_MONOTONE_SHARE = 0.5  # its slope stays over this share of each knot interval's mean slope
+# (or MIN_SLOPE_SHARE of the whole map's, whichever is less)
+
+
+def _monotone_c2(x: np.ndarray, y: np.ndarray, periodic: bool) -> Hermite | None:
+    """A C2 cubic spline through (x, y), y increasing, with _PARTS − 1 free knots inside each
+    interval, that is monotone: its slope's Bernstein coefficients on every piece (m_j,
+    3Δ − m_j − m_j+1, m_j+1) over a floor, so the slope, their convex combination, is too.
+    Among those, the one whose largest |σ''| is least (then the least ∫|σ''|): a linear
+    program, HiGHS through scipy. None when it finds none.
+
+    The C2 cubic through the knots alone runs backwards where an interval's mean slope is far
+    below its neighbours' (the arm's spline passing under a narrow detour of the contour);
+    PCHIP keeps it monotone but only C1, and P_M(σ(s)) then steps in curvature at those knots,
+    which no speed but zero lets the arm follow within a jerk limit."""
+    from scipy import sparse  # (only here: their import takes a while, for the rare case)
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    xs = (x[:-1, None] + np.diff(x)[:, None] * (np.arange(_PARTS) / _PARTS)[None, :]).ravel()
+    xs = np.concatenate([xs, x[-1:]])
+    M = len(xs) - 1  # pieces
+    h = np.diff(xs)
+    mean = np.repeat(np.diff(y) / np.diff(x), _PARTS)
+    floor = np.minimum(_MONOTONE_SHARE * mean, MIN_SLOPE_SHARE * (y[-1] - y[0]) / (x[-1] - x[0]))
+    K = M + 1
+    # the variables: y, m and c = σ'' at the knots, t ≥ every a_j, a_j ≥ |c_j|
+    iy, im, ic, it, ia = 0, K, 2 * K, 3 * K, 3 * K + 1
+    nv = 4 * K + 1
+    rows: list[np.ndarray] = []
+    cols: list[np.ndarray] = []
+    vals: list[np.ndarray] = []
+    lo: list[np.ndarray] = []
+    hi: list[np.ndarray] = []
+
+    def block(entries: list[tuple[Any, Any]], low: Any, high: Any, count: int) -> None:
+        first = sum(len(b) for b in lo)
+        for c, v in entries:
+            rows.append(first + np.arange(count))
+            cols.append(np.broadcast_to(c, (count,)))
+            vals.append(np.broadcast_to(np.asarray(v, dtype=float), (count,)))
+        lo.append(np.broadcast_to(np.asarray(low, dtype=float), (count,)))
+        hi.append(np.broadcast_to(np.asarray(high, dtype=float), (count,)))
+
+    a, b = np.arange(M), np.arange(1, K)  # each piece's two knots
+    # σ'' at both ends of each piece from its values and slopes (C2: one c per knot)
+    block([(ic + a, h), (iy + b, -6 / h), (iy + a, 6 / h), (im + a, 4.0), (im + b, 2.0)],
+          0.0, 0.0, M)  # fmt: skip
+    block([(ic + b, h), (iy + b, 6 / h), (iy + a, -6 / h), (im + a, -2.0), (im + b, -4.0)],
+          0.0, 0.0, M)  # fmt: skip
+    # the slope's middle Bernstein coefficient (its ends are the m bounds)
+    block([(iy + b, 3 / h), (iy + a, -3 / h), (im + a, -1.0), (im + b, -1.0)], floor, np.inf, M)
+    j = np.arange(K)
+    block([(ia + j, 1.0), (ic + j, -1.0)], 0.0, np.inf, K)
+    block([(ia + j, 1.0), (ic + j, 1.0)], 0.0, np.inf, K)
+    block([(it, 1.0), (ia + j, -1.0)], 0.0, np.inf, K)
+    if periodic:  # σ' and σ'' the same at both ends
+        block([(im, 1.0), (im + M, -1.0)], 0.0, 0.0, 1)
+        block([(ic, 1.0), (ic + M, -1.0)], 0.0, 0.0, 1)
+    cat = np.concatenate
+    r = sum(len(b) for b in lo)
+    A = sparse.csr_array((cat(vals), (cat(rows), cat(cols))), shape=(r, nv))
+    lb = np.full(nv, -np.inf)
+    ub = np.full(nv, np.inf)
+    at = np.arange(0, K, _PARTS)  # the given knots' values are fixed
+    lb[iy + at] = ub[iy + at] = y
+    node_floor = np.minimum(np.concatenate([floor, floor[-1:]]), np.concatenate([floor[:1], floor]))
+    lb[im : im + K] = node_floor
+    lb[it:] = 0.0
+    w = np.concatenate([h[:1], h[:-1] + h[1:], h[-1:]]) / (2.0 * (x[-1] - x[0]))
+    cost = np.zeros(nv)
+    cost[it] = 1.0
+    cost[ia:] = 0.1 * w
+    res = milp(cost, constraints=LinearConstraint(A, cat(lo), cat(hi)), bounds=Bounds(lb, ub))
+    if res.status != 0 or res.x is None:
+        return None
+    z = res.x
+    values = z[iy : iy + K].copy()
+    values[at] = y  # exactly the knots' values
+    return Hermite(xs, values, z[im : im + K].copy())
+
+
 def spot_path(contour: Contour, spline: Spline) -> SpotPath:
     """σ through the knots (s_i, S_i): the C2 cubic spline (periodic for a closed contour,
-    natural otherwise) when it is monotone with margin, else PCHIP (monotone, C1)."""
+    natural otherwise) when it is monotone with margin; else a monotone C2 cubic spline with
+    free knots inside each interval (:func:`_monotone_c2`); else PCHIP (monotone, C1)."""
     ks = np.asarray(spline.knots_s, dtype=float)
     KS = np.asarray(spline.S, dtype=float)
     L = float(ks[-1])
@@ -150,6 +239,9 @@ def spot_path(contour: Contour, spline: Spline) -> SpotPath:
     s = np.linspace(0.0, L, max(200, int(L / 2e-4)))
     if float(np.min(sigma(s, 1))) >= MIN_SLOPE_SHARE * k:
         return SpotPath(spline, sigma, L, "cubic")
+    mono = _monotone_c2(ks, KS, periodic)
+    if mono is not None and float(np.min(mono(s, 1))) > 0.0:
+        return SpotPath(spline, mono, L, "monotone")
     return SpotPath(spline, Hermite(ks, KS, _pchip_slopes(ks, KS)), L, "pchip")
 
 
