@@ -24,7 +24,7 @@ from mmlib.result import Result, Status
 from mmlib.stages.planner_jerk import limits_message
 
 from .panels.base import table_rows
-from .panels.job import job_markdown
+from .panels.job import drive_rows, job_markdown
 from .scene import error_scale_mm
 from .worker import JobResult
 
@@ -274,10 +274,6 @@ class ResultDisplay:
         return 0 if self.tab.worker.last_result is None else self.tab.worker.last_result.generation
 
 
-def _held_text(within: bool | None) -> str | None:
-    return None if within is None else ("yes" if within else "⚠ no: see the status line")
-
-
 def summary_markdown(s: dict, baseline: Any | None) -> str:
     def f(v: Any, nd: int = 3) -> str:
         if v is None:
@@ -308,15 +304,7 @@ def summary_markdown(s: dict, baseline: Any | None) -> str:
         ("max abs τ (N·m)", s.get("max_abs_tau_Nm")),
         ("τ limit (N·m)", s.get("tau_limit_Nm")),
         ("α", s.get("alpha")),
-        ("max jerk (rad/s³)", s.get("max_jerk_rad_s3")),
-        ("jerk limit (rad/s³)", s.get("jerk_limit_rad_s3") or "none"),
-        ("max torque rate (N·m/s)", s.get("max_torque_rate_Nm_s")),
-        ("torque-rate limit (N·m/s)", s.get("torque_rate_limit_Nm_s") or "none"),
-        ("drive limits held", _held_text(s.get("within_drive_limits"))),
-        ("binding limit", s.get("binding_limit")),
-        ("the limits cost (s)", s.get("limits_cost_s")),
-        ("first mode (Hz)", s.get("first_mode_hz")),
-        ("max tip deflection (mm)", s.get("max_tip_deflection_mm")),
+        *drive_rows(s),
         ("knots", s.get("n_knots")),
         ("split method", s.get("split_method")),
         (

@@ -95,3 +95,23 @@ def test_a_result_over_the_drive_limits_says_so_in_the_status_line_and_the_summa
     assert "| drive limits held | ⚠ no: see the status line |" in md
     held = ResultDisplay.status_html(view, 3, "ok", False, "", s | {"within_drive_limits": True})
     assert "drive limits passed" not in held
+
+
+def test_a_jobs_summary_shows_the_drive_limits_beside_the_peaks():
+    """A job's Summary table carries the same drive rows as a design's: the peaks, the
+    limits, whether the exported trajectory holds them, the binding limit and their cost."""
+    from mmdesigner.panels.job import job_markdown
+
+    s = {"status": "ok", "n_contours": 4, "n_contours_drawn": 4, "duration_s": 2.1,
+         "max_jerk_rad_s3": [1996.0, 1992.0], "jerk_limit_rad_s3": [2000.0, 2000.0],
+         "max_torque_rate_Nm_s": [4910.0, 741.0], "torque_rate_limit_Nm_s": [1e4, 3e3],
+         "within_drive_limits": True, "binding_limit": "jerk_M2",
+         "limits_cost_s": 0.012}  # fmt: skip
+    md = job_markdown(s)
+    assert "| max jerk (rad/s³) | 1996.0000, 1992.0000 |" in md
+    assert "| jerk limit (rad/s³) | 2000.0000, 2000.0000 |" in md
+    assert "| drive limits held | yes |" in md
+    assert "| binding limit | jerk_M2 |" in md
+    assert "| the limits cost (s) | 0.0120 |" in md
+    lifted = job_markdown({"status": "ok"})
+    assert "| jerk limit (rad/s³) | none |" in lifted

@@ -192,6 +192,9 @@ def test_the_exported_csv_holds_the_limits(tmp_path, planner):
     assert 0.0 < s["limits_cost_s"] <= 0.05 * s["unlimited_duration_s"]
     assert s["duration_s"] == pytest.approx(s["unlimited_duration_s"] + s["limits_cost_s"], 1e-5)
     np.testing.assert_allclose(s["max_jerk_rad_s3"], jerk, rtol=1e-3)
+    # the elbow joint angle θM2 − θM1 (a controller's joint 2) sees the drives' difference
+    elbow = np.diff(c["alpha_M2_rad_s2"] - c["alpha_M1_rad_s2"]) / np.diff(c["t_s"])
+    assert s["max_elbow_jerk_rad_s3"] == pytest.approx(np.max(np.abs(elbow)), rel=1e-3)
     assert s["max_err_mm"] <= 0.02
 
 
@@ -731,8 +734,15 @@ def test_a_trajectory_that_passes_a_limit_is_said_so_with_where_and_how_far():
     assert over[0]["max"] == pytest.approx(1e5) and over[0]["ratio"] == pytest.approx(50.0)
     assert over[0]["t_s"] == pytest.approx(0.05, abs=1e-4)
     assert planner_jerk.limits_over(DriveLimits((1e6, 1e6), None), traj) == []
-    msg = planner_jerk.limits_message({"drive_limits_over": over})
+    msg = planner_jerk.limits_message({"drive_limits_over": over, "drive_hold_rounds": 6})
     assert "joint 1's jerk limit 2000 rad/s³" in msg and "50×" in msg
+    assert "after 6 replans that slow the arm there" in msg
+    # the message says what the replans did: here the first found no plan under the limits
+    # tightened where the trajectory passed them
+    msg = planner_jerk.limits_message(
+        {"drive_limits_over": over, "drive_hold_rounds": 0, "drive_hold_failed": True}
+    )
+    assert "after" not in msg and "the replan that would slow the arm there found no plan" in msg
     assert planner_jerk.limits_message({"drive_limits_over": None}) is None
 
     held = run(Design(load_contour(REFERENCE_CONTOUR), Params.defaults()))
@@ -756,6 +766,7 @@ def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
     assert r.returncode == 0, r.stderr
     s = json.loads(summary.read_text())
     assert s["status"] == "ok" and s["within_drive_limits"] is False
+    assert s["drive_hold_rounds"] == 6 and s["drive_hold_failed"] is False  # all it may
     peaks = {"jerk": s["max_jerk_rad_s3"], "torque_rate": s["max_torque_rate_Nm_s"]}
     for o in s["drive_limits_over"]:  # each the summary's own peak of that limit's column
         kind, joint = o["limit"].rsplit("_M", 1)

@@ -123,6 +123,27 @@ def _levels(s: dict) -> str | None:
     return f"{v:.3f}" + "".join(f", contour {c}: {x:.3f}" for c, x in slower_contours(s))
 
 
+def _held_text(within: bool | None) -> str | None:
+    return None if within is None else ("yes" if within else "⚠ no: see the status line")
+
+
+def drive_rows(s: dict) -> list[tuple[str, Any]]:
+    """A summary's drive rows (a design's or a job's): the peaks beside the limits, whether
+    the exported trajectory holds them and what they cost, and the elastic plant's figures."""
+    return [
+        ("max jerk (rad/s³)", s.get("max_jerk_rad_s3")),
+        ("jerk limit (rad/s³)", s.get("jerk_limit_rad_s3") or "none"),
+        ("elbow joint's max jerk (rad/s³)", s.get("max_elbow_jerk_rad_s3")),
+        ("max torque rate (N·m/s)", s.get("max_torque_rate_Nm_s")),
+        ("torque-rate limit (N·m/s)", s.get("torque_rate_limit_Nm_s") or "none"),
+        ("drive limits held", _held_text(s.get("within_drive_limits"))),
+        ("binding limit", s.get("binding_limit")),
+        ("the limits cost (s)", s.get("limits_cost_s")),
+        ("first mode (Hz)", s.get("first_mode_hz")),
+        ("max tip deflection (mm)", s.get("max_tip_deflection_mm")),
+    ]
+
+
 def job_markdown(s: dict) -> str:
     """The Summary folder's table for a job (the job summary of docs/interfaces.md)."""
 
@@ -152,6 +173,7 @@ def job_markdown(s: dict) -> str:
         ("marking speed (m/s)", _levels(s)),
         ("max micro offset (mm)", s.get("max_micro_offset_mm")),
         ("max abs τ (N·m)", s.get("max_abs_tau_Nm")),
+        *drive_rows(s),
         ("knots", s.get("n_knots")),
         ("travel length (m)", s.get("travel_length_m")),
         ("compute (ms)", (s.get("timings_ms") or {}).get("total")),

@@ -133,6 +133,10 @@ class DriveReport:
     x_free: np.ndarray = field(default_factory=lambda: np.zeros(0), compare=False)  # unlimited
     share: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), compare=False)
     basis: Basis | None = field(default=None, compare=False, repr=False)  # the last program's
+    # the replans that held the sampled trajectory (hold_on_trajectory), and whether the next
+    # one found no plan under its tightened limits
+    hold_rounds: int = 0
+    hold_failed: bool = False
 
     @property
     def cost_s(self) -> float:
@@ -1052,6 +1056,14 @@ def rate_peaks(t: np.ndarray, alpha: np.ndarray, tau: np.ndarray) -> tuple[np.nd
     )
 
 
+def _elbow_jerk(t: np.ndarray, alpha: np.ndarray) -> float:
+    """Largest |Δ(α2 − α1)/Δt| between a trajectory's rows: the elbow joint angle's jerk."""
+    if len(t) < 2:
+        return 0.0
+    rel = np.asarray(alpha[:, 1], dtype=float) - np.asarray(alpha[:, 0], dtype=float)
+    return float(np.max(np.abs(np.diff(rel)) / np.diff(t)))
+
+
 def drive_summary(macro: MacroParams, plan, traj) -> dict[str, object]:
     """The summary's drive keys (docs/drives.md): the limits, the exported trajectory's peaks,
     the binding limit and what the limits cost against the same plan without them."""
@@ -1062,16 +1074,22 @@ def drive_summary(macro: MacroParams, plan, traj) -> dict[str, object]:
         if lim.torque_rate_Nm_s is None
         else list(lim.torque_rate_Nm_s),
         "max_jerk_rad_s3": None,
+        "max_elbow_jerk_rad_s3": None,
         "max_torque_rate_Nm_s": None,
         "binding_limit": None,
         "limits_cost_s": None,
         "unlimited_duration_s": None,
         "within_drive_limits": None,
         "drive_limits_over": None,
+        "drive_hold_rounds": None,
+        "drive_hold_failed": None,
     }
     if traj is not None:
         jerk, rate = rate_peaks(traj.t, traj.alpha, traj.tau)
         out["max_jerk_rad_s3"] = [round(float(v), 1) for v in jerk]
+        # the drives move θM1 and θM2 (eq 14's torques are theirs); a controller's joint 2 is
+        # the elbow angle θM2 − θM1 (the MCAP's), whose jerk is their difference's
+        out["max_elbow_jerk_rad_s3"] = round(float(_elbow_jerk(traj.t, traj.alpha)), 1)
         out["max_torque_rate_Nm_s"] = [round(float(v), 1) for v in rate]
         if lim.active:
             over = limits_over(lim, traj)
@@ -1082,6 +1100,8 @@ def drive_summary(macro: MacroParams, plan, traj) -> dict[str, object]:
         out["binding_limit"] = rep.binding
         out["limits_cost_s"] = round(float(plan.duration - rep.unlimited_duration_s), 6)
         out["unlimited_duration_s"] = round(float(rep.unlimited_duration_s), 6)
+        out["drive_hold_rounds"] = rep.hold_rounds
+        out["drive_hold_failed"] = rep.hold_failed
     return out
 
 
@@ -1137,10 +1157,20 @@ def limits_message(summary: dict) -> str | None:
         f"the exported trajectory passes joint {joint}'s {kind.replace('_', '-')} limit "
         f"{worst['limit_value']:g} {unit}: {worst['max']:g} {unit} ({worst['ratio']:g}×) at "
         f"t = {worst['t_s']:.3f} s, over it {100 * float(worst['share_of_time']):.1f} % of the "
-        f"time{others}, after {_ROUNDS} replans that slow the arm there down to "
-        f"{_FLOOR:.0%} of its speed without the limits: lower the speed, move knots away from "
-        "the tight curves, or raise the limit"
+        f"time{others}, {_replans(summary)}: lower the speed, move knots away from the tight "
+        "curves, or raise the limit"
     )
+
+
+def _replans(summary: dict) -> str:
+    """What the replans that hold the sampled trajectory did, for the message."""
+    rounds = int(summary.get("drive_hold_rounds") or 0)
+    done = f"after {rounds} replan{'s' if rounds != 1 else ''} that slow the arm there"
+    if summary.get("drive_hold_failed"):
+        if rounds == 0:
+            return "and the replan that would slow the arm there found no plan"
+        return f"{done}, the next finding no plan"
+    return f"{done} (to {_FLOOR:.0%} of its speed without the limits at most)"
 
 
 _ROUNDS = 6  # replans at most, where the sampled trajectory shows more than the nodes
@@ -1205,6 +1235,7 @@ def _row_limits(limits: DriveLimits) -> np.ndarray:
 def hold_on_trajectory(pd, plan, traj, traj_of, check: Callable[[], None] | None = None):
     """``plan`` and its trajectory ``traj`` (``traj_of(plan)``) replanned until the trajectory's
     own finite differences hold the drive limits (at most _ROUNDS times): (plan, traj)."""
+    rounds, failed = 0, False
     for _ in range(_ROUNDS):
         fix = overshoot(plan, traj)
         if fix is None:
@@ -1212,6 +1243,11 @@ def hold_on_trajectory(pd, plan, traj, traj_of, check: Callable[[], None] | None
         share, x_hi = fix
         again = with_limits(pd, plan, plan.drive.limits, x_hi, share=share, check=check)
         if not again.ok:
+            failed = True
             break
         plan, traj = again, traj_of(again)
+        rounds += 1
+    if plan.drive is not None and (rounds or failed):
+        drive = dataclasses.replace(plan.drive, hold_rounds=rounds, hold_failed=failed)
+        plan = dataclasses.replace(plan, drive=drive)
     return plan, traj
