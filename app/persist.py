@@ -48,6 +48,11 @@ Saved = tuple[Design, bool]  # the design, saved after its result
 AFTER_RESULT = "after result"
 
 
+def _knots(knots_s: tuple[float, ...] | None) -> str:
+    """A design's knots for a notice: none chosen means the split places its own."""
+    return plural(len(knots_s), "knot") if knots_s else "automatic knots"
+
+
 class BrowserDesign:
     """Reads and writes one tab's design in its browser.
 
@@ -168,7 +173,7 @@ class BrowserDesign:
             f"a job of {plural(len(st.contours), 'contour')} (contour {st.selected} in the "
             "Knots panel)"
             if st.is_job
-            else f"{st.contour.name or 'contour'} with {len(st.knots_s or ())} knots"
+            else f"{st.contour.name or 'contour'} with {_knots(st.knots_s)}"
         )
         self._notify(
             "Design restored",

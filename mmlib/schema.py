@@ -127,9 +127,17 @@ class Spec:
         x = float(v)
         low_bad = self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo)
         if not math.isfinite(x) or low_bad or (self.hi is not None and x > self.hi):
-            got = f"{x * self.shown_scale:g}" if math.isfinite(x) else str(x)
+            got = _got(x * self.shown_scale, self.range_text()) if math.isfinite(x) else str(x)
             raise self.error(f"{self.title}{which} must lie in {self.range_text()}, got {got}")
         return x
+
+
+def _got(v: float, range_text: str) -> str:
+    """A refused value as short as it reads apart from the range's bounds (1.000000001e9 is
+    not "1e+09" beside a bound of 1e+09)."""
+    short = f"{v:g}"
+    bounds = range_text.strip("([").split("]")[0].split(", ")
+    return f"{v:.15g}" if short in bounds else short
 
 
 def _short(v: Any, limit: int = 40) -> str:

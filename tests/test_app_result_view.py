@@ -115,3 +115,10 @@ def test_a_jobs_summary_shows_the_drive_limits_beside_the_peaks():
     assert "| the limits cost (s) | 0.0120 |" in md
     lifted = job_markdown({"status": "ok"})
     assert "| jerk limit (rad/s³) | none |" in lifted
+
+
+def test_a_restored_designs_notice_names_its_knots_or_says_they_are_automatic():
+    from mmdesigner.persist import _knots
+
+    assert _knots(None) == "automatic knots" and _knots(()) == "automatic knots"
+    assert _knots((0.0, 0.1, 0.2)) == "3 knots" and _knots((0.0,)) == "1 knot"

@@ -1164,3 +1164,12 @@ def test_a_numpy_broadcast_error_is_internal_not_bad_input(tmp_path, capsys, mon
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "internal error (ValueError)" in err and "not your input" in err
     Path(err.split("traceback in ")[1].split(";")[0]).unlink()
+
+
+def test_a_value_just_past_a_bound_reads_apart_from_it(tmp_path, capsys):
+    """1.000000001e9 over a bound of 1e9 is not "got 1e+09": the refused value is written
+    with the digits that tell it from the bound."""
+    code = main(["run", "--jerk-limit", "1.000000001e9,1", "--out", str(tmp_path / "t.csv")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert "must lie in (0, 1e+09] rad/s³, got 1000000001" in err[0]
