@@ -55,3 +55,23 @@ def test_a_job_under_the_drive_limits_beats_its_part_by_part_baseline(robot, nam
     assert res.ok, res.message
     assert len(res.visits) >= 2
     assert s["duration_s"] <= s["part_by_part_duration_s"]
+    assert not any("one by one" in n for n in s["notes"])  # faster: no note
+    # the spot's mean speed while marking: the level, a little below it (the ramps)
+    assert 0.95 * s["v_const_m_s"] <= s["marking_mean_speed_m_s"] <= s["v_const_m_s"]
+
+
+def test_a_job_slower_than_its_parts_under_tight_limits_says_so(robot):
+    """At 5 rad/s³ on both joints the plate's flying moves take longer than marking its
+    contours one by one: the job says so in a note, and its mean marking speed is the spot's
+    own, far below the level its layers are marked at."""
+    contours, _ = read_job_notes(DRAWINGS / "plate.dxf", robot=robot)
+    p = Params.defaults(robot, jerk_limit_rad_s3=(5.0, 5.0))
+    res = plan_job(contours, p, robot)
+    s = res.summary
+    assert res.ok, res.message
+    assert s["duration_s"] > 1.01 * s["part_by_part_duration_s"]
+    said = [n for n in s["notes"] if "one by one" in n]
+    assert len(said) == 1 and f"{s['part_by_part_duration_s']:.3f} s" in said[0]
+    on = res.traj.laser_on > 0
+    assert s["marking_mean_speed_m_s"] == pytest.approx(np.mean(res.traj.spot_speed[on]), abs=1e-4)
+    assert s["marking_mean_speed_m_s"] < 0.5 * s["v_const_m_s"]

@@ -171,6 +171,7 @@ def job_markdown(s: dict) -> str:
         ("max error in travel (mm)", s.get("max_err_travel_mm")),
         ("error tolerance (mm)", s.get("error_tol_mm")),
         ("marking speed (m/s)", _levels(s)),
+        ("mean speed while marking (m/s)", s.get("marking_mean_speed_m_s")),
         ("max micro offset (mm)", s.get("max_micro_offset_mm")),
         ("max abs τ (N·m)", s.get("max_abs_tau_Nm")),
         *drive_rows(s),

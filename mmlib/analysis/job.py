@@ -715,11 +715,26 @@ class _Job:
                        f"{_piece_name(jp, float(traj.s[k]), 'at')[:-3]} at ({x:.1f}, {y:.1f}) mm, "
                        f"over the tolerance of {p.error_tol_m * 1e3:g} mm: lower the speed or "
                        "add knots")  # fmt: skip
-        return self.result(status, message, path=jp, plan=plan, traj=traj, sim=sim,
-                           v_const=v_level, levels=tuple(float(v) for v in np.sqrt(levels2)),
-                           n_knots=len(spline.S), knots_s=knots,
-                           part_by_part_s=pbp,
-                           slowdown=slow)  # fmt: skip
+        out = self.result(status, message, path=jp, plan=plan, traj=traj, sim=sim,
+                          v_const=v_level, levels=tuple(float(v) for v in np.sqrt(levels2)),
+                          n_knots=len(spline.S), knots_s=knots,
+                          part_by_part_s=pbp,
+                          slowdown=slow)  # fmt: skip
+        slower = _slower_than_parts(plan.duration, pbp)
+        return out if slower is None else dataclasses.replace(out, notes=(*out.notes, slower))
+
+
+_SLOWER = 1.01  # a job this many times its part-by-part baseline is said to be slower
+
+
+def _slower_than_parts(job_s: float, parts_s: float) -> str | None:
+    """The note for a job whose one motion takes longer than its contours marked one by one
+    (tight drive limits: the flying moves between them are planned under them too)."""
+    if not (math.isfinite(parts_s) and job_s > _SLOWER * parts_s):
+        return None
+    return (f"the job's one motion takes {job_s:.3f} s, {job_s / parts_s:.2f}× marking the "
+            f"contours one by one ({parts_s:.3f} s, part_by_part_duration_s): raise the drive "
+            "limits, or plan the contours as parts (mmlib batch)")  # fmt: skip
 
 
 def marking_levels(
@@ -1079,6 +1094,11 @@ def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str,
         s.update(elastic_summary(sim.elastic, sim.spot - sim.target, on if np.any(on) else None))
     if res.path is not None and plan is not None and plan.ok and traj is not None:
         first, last = _switch_samples(res.path, traj)
+        # the spot's speed while marking, time-averaged (the rows are evenly spaced): under
+        # the drive limits the arm slows below the level the layers are marked at in places
+        # (the power follows the speed, so the energy per length holds; the time does not)
+        marked = traj.spot_speed[traj.laser_on > 0]
+        s["marking_mean_speed_m_s"] = _r(float(np.mean(marked)), 4) if len(marked) else None
         s["entry_speed_m_s"] = [_r(float(v), 4) for v in traj.spot_speed[first]]
         s["exit_speed_m_s"] = [_r(float(v), 4) for v in traj.spot_speed[last]]
     return s
