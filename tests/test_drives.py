@@ -776,6 +776,27 @@ def test_the_command_line_warns_when_the_trajectory_passes_a_limit(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("warning: drive limits: ")
 
 
+def test_a_plan_that_comes_to_rest_inside_the_path_is_planned_with_a_stop_there():
+    """At 2 rad/s³ on joint 1 the reference contour's programs bring the arm to rest three
+    nodes before its end, on intervals that approach the node as x ∝ (ΔS − σ)² (an endless
+    approach). The trajectory took the node for a stop and ran its interval as a
+    constant-jerk move that did not fit: S ran backwards 0.16 mm, then jumped 0.55 mm in one
+    row with the laser on (a 0.55 mm spot error). Such a node is now planned as a stop, and
+    a plan that still cannot be had is not taken (here the replan that held the sampled
+    trajectory, whose plan the run keeps from before it)."""
+    res = run(Design(load_contour(REFERENCE_CONTOUR),
+                     Params.defaults(jerk_limit_rad_s3=(2.0, 2000.0))))  # fmt: skip
+    assert res.plan.ok, res.message
+    tr = res.traj
+    assert np.all(np.diff(tr.S) >= -1e-12)
+    # the angles move as their rates say (the jump broke this by 6·10⁻⁴ rad in one row)
+    drift = (
+        np.diff(tr.theta, axis=0) - 0.5 * (tr.omega[1:] + tr.omega[:-1]) * np.diff(tr.t)[:, None]
+    )
+    assert np.max(np.abs(drift)) < 1e-6
+    assert res.summary["max_err_mm"] <= 0.02
+
+
 @pytest.mark.parametrize("speed", [0.53, None])
 def test_a_narrow_detour_under_the_arms_spline_holds_the_limits(tmp_path, speed):
     """A 20 mm tooth 4 mm wide on a 200 mm line: the arm's spline passes under it while the

@@ -868,6 +868,19 @@ def third_order(
     if warm_start and not _small_change(best, prior):
         best, more, basis = _sequence(prob, base, base, names, None, check)
         it += more
+    for _ in range(_STOPS):
+        stops = _new_stops(prob, best)
+        if stops is None or best is None:
+            break
+        # the plan comes to rest at a node inside the path, which its program held a moving
+        # one (an interval x(σ) ∝ (ΔS − σ)² into it: an endless approach): planned again with
+        # a stop there, both intervals beside it constant-jerk moves as the trajectory has them
+        prob = dataclasses.replace(prob, x_hi=np.where(stops, 0.0, prob.x_hi))
+        # from that plan: tangents taken at the second-order plan's speeds would be far
+        # tighter than the true rows near the new stop, where the arm moves slowly
+        last = _Start(prob.S, best[0], best[1])
+        best, more, basis = _sequence(prob, base, last, names, None, check)
+        it += more
     if best is None or not np.isfinite(best[2][-1]):
         return "no plan meets the drive limits here: raise the jerk or torque-rate limits"
     x, u, t = best
@@ -876,8 +889,30 @@ def third_order(
     counts = _counts(prob, vals)
     free = base.duration if unlimited_s is None else unlimited_s
     report = DriveReport(_binding(ratios, counts), free, float(t[-1]), ratios, it, limits,
-                         np.asarray(x_hi, dtype=float), x_free, share, basis)  # fmt: skip
+                         prob.x_hi, x_free, share, basis)  # fmt: skip
     return x, u, t, report
+
+
+_STOPS = 3  # the most replans with stops where the plan came to rest inside the path
+
+
+class _Start(NamedTuple):
+    """A plan's nodes to start a sequence from (as :func:`_on_grid` reads a plan)."""
+
+    S: np.ndarray
+    x: np.ndarray
+    sdd_node: np.ndarray
+    drive: None = None
+
+
+def _new_stops(prob: _Problem, best) -> np.ndarray | None:
+    """Nodes (a mask) where the plan ``best`` is at rest and its problem has no stop, or None."""
+    if best is None:
+        return None
+    x, u, _t = best
+    stops = at_rest(x, u) & ~prob.rest()
+    stops[[0, -1]] = False
+    return stops if np.any(stops) else None
 
 
 def _sequence(
