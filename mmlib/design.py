@@ -193,8 +193,10 @@ PARAMS: tuple[Spec, ...] = (
          "N·m", 0.0, 1e5, lo_open=True, shown_unit="N·m", step=1.0, flag="--tau-limit",
          group="controller"),
     Spec("jerk_limit_rad_s3", "Jerk limits (rad/s³)",
-         "the drives' joint jerk limits, per joint: both planners keep |dα/dt| under them on "
-         "the exported trajectory; none lifts them (the paper's ideal drives)", tuple,
+         "the drives' jerk limits, per drive, on the angles they move (θM1, θM2: the paper's "
+         "absolute angles): both planners keep |dα/dt| under them on the exported trajectory "
+         "(the elbow angle θM2 − θM1 then sees up to twice: max_elbow_jerk_rad_s3); none lifts "
+         "them (the paper's ideal drives)", tuple,
          FromRobot("macro.jerk_limit_rad_s3"), "rad/s³", 0.0, 1e9, lo_open=True, none="none",
          typical=(2000.0, 2000.0), shown_unit="rad/s³", step=100.0, flag="--jerk-limit",
          group="controller"),
