@@ -31,7 +31,7 @@ from .notices import Notices
 from .numbers import is_typed
 from .pacer import Pacer
 from .panels.analyses import AnalysesPanel
-from .panels.base import TabBase
+from .panels.base import StatusLine, TabBase
 from .panels.contour import MAX_UPLOAD_BYTES, PLACEMENT_FIELDS, ContourPanel, default_design
 from .panels.correction import CorrectionPanel
 from .panels.export import ExportPanel
@@ -143,7 +143,8 @@ class DesignerTab(TabBase):
 
     def _build_gui(self, max_upload_bytes: int) -> None:
         gui = self.client.gui
-        self.status = gui.add_html(self.display.status_html(0, "running", True, "computing…"))
+        first = self.display.status_html(0, "running", True, "computing…")
+        self.status = StatusLine(gui.add_html(first), "mm-status")
         self.progress = gui.add_progress_bar(0.0, animated=True)
         with gui.add_folder("Contour"):
             self.contour_panel = ContourPanel(self, max_upload_bytes=max_upload_bytes)
@@ -172,6 +173,7 @@ class DesignerTab(TabBase):
         with self.plot_tab:
             self.plots_folder = gui.add_folder("Macro-micro")
             with self.plots_folder:
+                self.status.add_copy(gui.add_html(""))
                 self.plots = PlotPanel(gui)
         plot_panel.dock_right()
         for key in self.params_panel.input_keys:

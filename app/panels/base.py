@@ -325,3 +325,32 @@ def status_html(dom_id: str, data: Mapping[str, object], text: str, note: str = 
 def table_rows(rows: Sequence[tuple[str, object]]) -> str:
     """Markdown table rows ``| name | value |`` for a panel's result (its header is the caller's)."""
     return "\n".join(f"| {k} | {v} |" for k, v in rows)
+
+
+class StatusLine:
+    """A tab's status line at the top of the control panel, and its copy at the top of the
+    plots: the control panel scrolls, and a person editing the Parameters below no longer sees
+    its top. ``content`` is the line's HTML; the copy's element has its own id (the browser
+    tests read the line by ``dom_id``)."""
+
+    def __init__(self, line: Any, dom_id: str) -> None:
+        self._line = line
+        self._id = dom_id
+        self._copies: list[Any] = []
+
+    def add_copy(self, handle: Any) -> None:
+        self._copies.append(handle)
+        handle.content = self._copy_of(self._line.content)
+
+    @property
+    def content(self) -> str:
+        return str(self._line.content)
+
+    @content.setter
+    def content(self, value: str) -> None:
+        self._line.content = value
+        for h in self._copies:
+            h.content = self._copy_of(value)
+
+    def _copy_of(self, value: str) -> str:
+        return value.replace(f'id="{self._id}"', f'id="{self._id}-copy"', 1)
