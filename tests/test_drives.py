@@ -797,6 +797,20 @@ def test_a_plan_that_comes_to_rest_inside_the_path_is_planned_with_a_stop_there(
     assert res.summary["max_err_mm"] <= 0.02
 
 
+def test_a_program_whose_answer_stalls_is_solved_again_with_a_floor_under_its_stops():
+    """At 10 rad/s³ on joint 1, the replan that holds the reference contour's sampled
+    trajectory had its first program stop a node dead: its first-order time weighs a slow
+    node little, so the answer took that node's speed to nothing, an endless interval. The
+    sequence gave up, and the plan stayed 1.065× over the limit. With a floor under such nodes
+    the replan goes through, and the trajectory holds the limit."""
+    res = run(Design(load_contour(REFERENCE_CONTOUR),
+                     Params.defaults(jerk_limit_rad_s3=(10.0, 2000.0))))  # fmt: skip
+    assert res.plan.ok, res.message
+    s = res.summary
+    assert s["within_drive_limits"] is True, s["drive_limits_over"]
+    assert s["drive_hold_rounds"] >= 1 and not s["drive_hold_failed"]
+
+
 @pytest.mark.parametrize("speed", [0.53, None])
 def test_a_narrow_detour_under_the_arms_spline_holds_the_limits(tmp_path, speed):
     """A 20 mm tooth 4 mm wide on a 200 mm line: the arm's spline passes under it while the

@@ -82,6 +82,9 @@ _MARGIN = 0.995
 _IDLE = 0.6  # a rate row kind used under this share of its limit sits out the next program
 # (and comes back, the program again, if the result passes it); the torques always stay
 _STALL = 100.0  # an iterate this many times slower than the plan it started from has stalled
+_UNSTALL = 3  # the most re-solves of a stalled program with floors under its stopped nodes
+_STALLED = 1e-6  # a node this share of its x̄ has stopped
+_FLOOR_SHARE = 0.1  # the floor under such a node, as a share of its x̄
 _NEAR = 0.99  # a limit counts as binding where it is used to this share
 _GL = np.polynomial.legendre.leggauss(4)  # Gauss–Legendre nodes and weights on [−1, 1]
 _AT = 0.999  # a row used to this share of its band at the first program's guess starts nonbasic
@@ -280,6 +283,7 @@ class _Problem:
     def solve(
         self, x_bar: np.ndarray, kinds: np.ndarray | None = None,
         warm: _Warm | None = None, near: np.ndarray | None = None,
+        x_lo: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
         """One linear program, the rows' tangents at x̄, the rows of ``kinds`` (a mask over
         the rate rows' names and the two joints' torques; None: all); (x, u) or None when it
@@ -350,6 +354,8 @@ class _Problem:
             return None
         lb = np.concatenate([np.zeros(N1), np.full(N1, -np.inf)])
         ub = np.concatenate([xb, np.full(N1, np.inf)])
+        if x_lo is not None:  # a floor under the nodes a stalled answer stopped at
+            lb[:N1] = np.minimum(np.maximum(lb[:N1], x_lo), xb)
         lb[xi(0)] = ub[xi(0)] = self.x0
         lb[xi(n)] = ub[xi(n)] = self.xn
         fixed_u = rest.copy()
@@ -955,10 +961,24 @@ def _sequence(
         if sol is None:
             break
         x, u = sol
-        near = np.concatenate([x, u])  # the next program starts near this answer
         t = node_times(prob.S, x, u)
+        floor = None
+        for _ in range(_UNSTALL):
+            if t[-1] < _STALL * base.duration:
+                break
+            # a stop over a whole interval: the program's first-order time took a node's
+            # speed to nothing where its weight is small; the same program with a floor under
+            # such nodes (a tenth of x̄) finds a way through where there is one
+            low = (x < _STALLED * x_bar) & (x_bar > _X_TINY)
+            floor = np.where(low, _FLOOR_SHARE * x_bar, 0.0 if floor is None else floor)
+            again = prob.solve(x_bar, kinds, warm, near, floor)
+            if again is None:
+                break
+            x, u = again
+            t = node_times(prob.S, x, u)
+        near = np.concatenate([x, u])  # the next program starts near this answer
         if not t[-1] < _STALL * base.duration:
-            break  # a stop over a whole interval: the programs found no way through there
+            break  # the programs found no way through there
         if programs == 1:  # one program: no next one to leave rows out of
             return (x, u, t), it, warm.kept()
         use = prob.usage(x, u)
