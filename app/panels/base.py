@@ -336,10 +336,10 @@ class StatusLine:
     def __init__(self, line: Any, dom_id: str) -> None:
         self._line = line
         self._id = dom_id
-        self._copies: list[Any] = []
+        self._copy: Any = None
 
     def add_copy(self, handle: Any) -> None:
-        self._copies.append(handle)
+        self._copy = handle
         handle.content = self._copy_of(self._line.content)
 
     @property
@@ -349,8 +349,8 @@ class StatusLine:
     @content.setter
     def content(self, value: str) -> None:
         self._line.content = value
-        for h in self._copies:
-            h.content = self._copy_of(value)
+        if self._copy is not None:
+            self._copy.content = self._copy_of(value)
 
     def _copy_of(self, value: str) -> str:
         return value.replace(f'id="{self._id}"', f'id="{self._id}-copy"', 1)

@@ -875,8 +875,10 @@ def third_order(
         best, more, basis = _sequence(prob, base, base, names, None, check)
         it += more
     for _ in range(_STOPS):
+        if best is None:
+            break
         stops = _new_stops(prob, best)
-        if stops is None or best is None:
+        if stops is None:
             break
         # the plan comes to rest at a node inside the path, which its program held a moving
         # one (an interval x(σ) ∝ (ΔS − σ)² into it: an endless approach): planned again with
@@ -913,8 +915,6 @@ class _Start(NamedTuple):
 
 def _new_stops(prob: _Problem, best) -> np.ndarray | None:
     """Nodes (a mask) where the plan ``best`` is at rest and its problem has no stop, or None."""
-    if best is None:
-        return None
     x, u, _t = best
     stops = at_rest(x, u) & ~prob.rest()
     stops[[0, -1]] = False
@@ -1102,21 +1102,15 @@ def with_limits(pd, base, limits: DriveLimits, x_hi: np.ndarray, v0: float = 0.0
 def rate_peaks(t: np.ndarray, alpha: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Largest |Δα/Δt| (rad/s³) and |Δτ/Δt| (N·m/s) per joint between a trajectory's rows: what
     a drive sees of the exported plan."""
-    if len(t) < 2:
-        return np.zeros(2), np.zeros(2)
-    dt = np.diff(t)[:, None]
-    return (
-        np.max(np.abs(np.diff(alpha, axis=0)) / dt, axis=0),
-        np.max(np.abs(np.diff(tau, axis=0)) / dt, axis=0),
-    )
+    return _peak_rates(t, alpha), _peak_rates(t, tau)
 
 
-def _elbow_jerk(t: np.ndarray, alpha: np.ndarray) -> float:
-    """Largest |Δ(α2 − α1)/Δt| between a trajectory's rows: the elbow joint angle's jerk."""
+def _peak_rates(t: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """Largest |Δ/Δt| of each column (N, k) between a trajectory's rows (zeros with one row)."""
+    columns = np.asarray(columns, dtype=float)
     if len(t) < 2:
-        return 0.0
-    rel = np.asarray(alpha[:, 1], dtype=float) - np.asarray(alpha[:, 0], dtype=float)
-    return float(np.max(np.abs(np.diff(rel)) / np.diff(t)))
+        return np.zeros(columns.shape[1])
+    return np.max(np.abs(np.diff(columns, axis=0)) / np.diff(t)[:, None], axis=0)
 
 
 def drive_summary(macro: MacroParams, plan, traj) -> dict[str, object]:
@@ -1144,7 +1138,8 @@ def drive_summary(macro: MacroParams, plan, traj) -> dict[str, object]:
         out["max_jerk_rad_s3"] = [round(float(v), 1) for v in jerk]
         # the drives move θM1 and θM2 (eq 14's torques are theirs); a controller's joint 2 is
         # the elbow angle θM2 − θM1 (the MCAP's), whose jerk is their difference's
-        out["max_elbow_jerk_rad_s3"] = round(float(_elbow_jerk(traj.t, traj.alpha)), 1)
+        elbow = traj.alpha[:, 1:2] - traj.alpha[:, 0:1]
+        out["max_elbow_jerk_rad_s3"] = round(float(_peak_rates(traj.t, elbow)[0]), 1)
         out["max_torque_rate_Nm_s"] = [round(float(v), 1) for v in rate]
         if lim.active:
             over = limits_over(lim, traj)
