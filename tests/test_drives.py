@@ -782,8 +782,7 @@ def test_a_plan_that_comes_to_rest_inside_the_path_is_planned_with_a_stop_there(
     approach). The trajectory took the node for a stop and ran its interval as a
     constant-jerk move that did not fit: S ran backwards 0.16 mm, then jumped 0.55 mm in one
     row with the laser on (a 0.55 mm spot error). Such a node is now planned as a stop, and
-    a plan that still cannot be had is not taken (here the replan that held the sampled
-    trajectory, whose plan the run keeps from before it)."""
+    a plan that still cannot be had is not taken."""
     res = run(Design(load_contour(REFERENCE_CONTOUR),
                      Params.defaults(jerk_limit_rad_s3=(2.0, 2000.0))))  # fmt: skip
     assert res.plan.ok, res.message
@@ -809,6 +808,23 @@ def test_a_program_whose_answer_stalls_is_solved_again_with_a_floor_under_its_st
     s = res.summary
     assert s["within_drive_limits"] is True, s["drive_limits_over"]
     assert s["drive_hold_rounds"] >= 1 and not s["drive_hold_failed"]
+
+
+@pytest.mark.parametrize("jerk", [1.0, 2.0, 3.0])
+def test_a_node_a_program_takes_near_rest_does_not_hold_the_sequence_there(jerk):
+    """Far below a drive's limits on joint 1 alone (joint 2 at 2000 rad/s³), a program of the
+    replans that hold the reference contour's sampled trajectory took nodes near rest; the
+    next program's tangents there (slope L / (2 x̂^3/2) at x̂ → 0) kept them so, the replan
+    found no plan, and the trajectory stayed 1.06–1.10× over the limit (at 1 rad/s³ in
+    9.60 s). The next program now takes its tangents at a share of x̄ at such a node: every
+    limit holds, and the plans are faster (1 rad/s³: 4.71 s)."""
+    res = run(Design(load_contour(REFERENCE_CONTOUR),
+                     Params.defaults(jerk_limit_rad_s3=(jerk, 2000.0))))  # fmt: skip
+    assert res.plan.ok, res.message
+    s = res.summary
+    assert s["within_drive_limits"] is True, s["drive_limits_over"]
+    assert not s["drive_hold_failed"]
+    assert np.all(np.diff(res.traj.S) >= -1e-12)
 
 
 @pytest.mark.parametrize("speed", [0.53, None])

@@ -61,11 +61,11 @@ def test_a_job_under_the_drive_limits_beats_its_part_by_part_baseline(robot, nam
 
 
 def test_a_job_slower_than_its_parts_under_tight_limits_says_so(robot):
-    """At 3 rad/s³ on both joints the plate's flying moves take longer than marking its
-    contours one by one: the job says so in a note, and its mean marking speed is the spot's
-    own, far below the level its layers are marked at."""
+    """At 2 rad/s³ on both joints the plate's flying moves take longer than marking its
+    contours one by one (11.93 s against 11.46 s): the job says so in a note, and its mean
+    marking speed is the spot's own, far below the level its layers are marked at."""
     contours, _ = read_job_notes(DRAWINGS / "plate.dxf", robot=robot)
-    p = Params.defaults(robot, jerk_limit_rad_s3=(3.0, 3.0))
+    p = Params.defaults(robot, jerk_limit_rad_s3=(2.0, 2.0))
     res = plan_job(contours, p, robot)
     s = res.summary
     assert res.ok, res.message

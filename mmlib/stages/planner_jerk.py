@@ -85,6 +85,7 @@ _STALL = 100.0  # an iterate this many times slower than the plan it started fro
 _UNSTALL = 3  # the most re-solves of a stalled program with floors under its stopped nodes
 _STALLED = 1e-6  # a node this share of its x̄ has stopped
 _FLOOR_SHARE = 0.1  # the floor under such a node, as a share of its x̄
+_COLLAPSED = 0.01  # a node an answer slows below this share of its x̄ (:func:`_next_centre`)
 _NEAR = 0.99  # a limit counts as binding where it is used to this share
 _GL = np.polynomial.legendre.leggauss(4)  # Gauss–Legendre nodes and weights on [−1, 1]
 _AT = 0.999  # a row used to this share of its band at the first program's guess starts nonbasic
@@ -868,11 +869,39 @@ def third_order(
     )  # fmt: skip
     if prob.n < 3:
         return "the planning grid needs at least four points for the drive limits"
+    best, it, basis, planned = _programs(prob, base, prior, names, check, lift=True)
+    if best is None or not np.isfinite(best[2][-1]):
+        # the tangents off the stopped nodes led nowhere (a stop they found can hold its
+        # neighbours at rest): the sequence with x̄ the answers themselves
+        best, more, basis, planned = _programs(prob, base, prior, names, check, lift=False)
+        it += more
+    prob = planned
+    if best is None or not np.isfinite(best[2][-1]):
+        return "no plan meets the drive limits here: raise the jerk or torque-rate limits"
+    x, u, t = best
+    vals = rate_values(prob, x, u)
+    ratios = prob.ratios(x, u, vals)
+    counts = _counts(prob, vals)
+    free = base.duration if unlimited_s is None else unlimited_s
+    report = DriveReport(_binding(ratios, counts), free, float(t[-1]), ratios, it, limits,
+                         prob.x_hi, x_free, share, basis)  # fmt: skip
+    return x, u, t, report
+
+
+def _programs(
+    prob: _Problem, base, prior, names: list[str], check: Callable[[], None] | None,
+    lift: bool,
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, int, Basis | None, _Problem]:  # fmt: skip
+    """The sequences of :func:`third_order` (``lift``: :func:`_next_centre` between the
+    programs): the plan or None, the programs' count, the last basis and the problem with
+    the stops it found."""
     warm_start = prior is not None and prior.drive is not None
     start = prior if warm_start else base
-    best, it, basis = _sequence(prob, base, start, names, _WARM if warm_start else None, check)
+    best, it, basis = _sequence(
+        prob, base, start, names, _WARM if warm_start else None, check, lift
+    )
     if warm_start and not _small_change(best, prior):
-        best, more, basis = _sequence(prob, base, base, names, None, check)
+        best, more, basis = _sequence(prob, base, base, names, None, check, lift)
         it += more
     for _ in range(_STOPS):
         if best is None:
@@ -887,18 +916,9 @@ def third_order(
         # from that plan: tangents taken at the second-order plan's speeds would be far
         # tighter than the true rows near the new stop, where the arm moves slowly
         last = _Start(prob.S, best[0], best[1])
-        best, more, basis = _sequence(prob, base, last, names, None, check)
+        best, more, basis = _sequence(prob, base, last, names, None, check, lift)
         it += more
-    if best is None or not np.isfinite(best[2][-1]):
-        return "no plan meets the drive limits here: raise the jerk or torque-rate limits"
-    x, u, t = best
-    vals = rate_values(prob, x, u)
-    ratios = prob.ratios(x, u, vals)
-    counts = _counts(prob, vals)
-    free = base.duration if unlimited_s is None else unlimited_s
-    report = DriveReport(_binding(ratios, counts), free, float(t[-1]), ratios, it, limits,
-                         prob.x_hi, x_free, share, basis)  # fmt: skip
-    return x, u, t, report
+    return best, it, basis, prob
 
 
 _STOPS = 3  # the most replans with stops where the plan came to rest inside the path
@@ -923,7 +943,7 @@ def _new_stops(prob: _Problem, best) -> np.ndarray | None:
 
 def _sequence(
     prob: _Problem, base, start, names: list[str], programs: int | None,
-    check: Callable[[], None] | None,
+    check: Callable[[], None] | None, lift: bool = True,
 ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, int, Basis | None]:  # fmt: skip
     """Up to ``programs`` programs (None: the cold sequence, or :data:`_REPLAN` from a plan
     under the limits already) from the plan ``start``: the fastest (x, u, t) that meets the
@@ -949,6 +969,7 @@ def _sequence(
             x_bar = np.minimum(maximum_filter1d(x_bar, 2 * _BESIDE + 1), prob.x_hi)
     else:  # a warm replan: the prior's last program with the change in it
         x_bar = _warm_centre(start, prob)
+    x_plain = None  # the last answer, where _next_centre moved x̄ off it
     for _ in range(programs):
         it += 1
         if check is not None:  # a caller's cancel (mmlib.control) between the programs
@@ -958,6 +979,10 @@ def _sequence(
         if sol is None and kinds is not None:  # a left-out kind held the program bounded
             kinds = None
             sol = prob.solve(x_bar, kinds, warm, near)
+        if sol is None and x_plain is not None:  # the tangents of _next_centre hold no plan
+            x_bar, x_plain = x_plain, None
+            sol = prob.solve(x_bar, kinds, warm, near)
+            warm.x_ref = x_bar
         if sol is None:
             break
         x, u = sol
@@ -978,7 +1003,11 @@ def _sequence(
             t = node_times(prob.S, x, u)
         near = np.concatenate([x, u])  # the next program starts near this answer
         if not t[-1] < _STALL * base.duration:
-            break  # the programs found no way through there
+            lifted = _next_centre(x, x_bar) if lift else x
+            if lifted is x or programs == 1:
+                break  # the programs found no way through there
+            x_bar, x_plain = lifted, None  # the next program's tangents off its stopped nodes
+            continue
         if programs == 1:  # one program: no next one to leave rows out of
             return (x, u, t), it, warm.kept()
         use = prob.usage(x, u)
@@ -990,10 +1019,22 @@ def _sequence(
         last = best  # every answer meets the true rows (the tangents): keep the fastest
         if best is None or t[-1] < best[2][-1]:
             best = (x, u, t)
-        x_bar = x
+        x_bar = _next_centre(x, x_bar) if lift else x
+        x_plain = None if x_bar is x else x
         if last is not None and abs(t[-1] - last[2][-1]) < _STOP * t[-1]:
             break
     return best, it, warm.kept()
+
+
+def _next_centre(x: np.ndarray, x_bar: np.ndarray) -> np.ndarray:
+    """The next program's x̄: the answer, except at a node whose Ṡ² the answer took below
+    _COLLAPSED of x̄, where it is _FLOOR_SHARE of x̄. A tangent at x̂ → 0 has the slope
+    c = L / (2 x̂^3/2) and holds that node near rest in every later program, so the sequence
+    could not leave it (far below a drive's limits, 1–3 rad/s³ on one joint, the replans
+    ended there with no plan and the trajectory over the limit). Any x̂ gives valid rows, and
+    at a fixed point (x = x̄) this is the answer."""
+    fell = x < _COLLAPSED * x_bar
+    return np.where(fell, _FLOOR_SHARE * x_bar, x) if np.any(fell) else x
 
 
 def _small_change(best, prior) -> bool:
