@@ -204,9 +204,13 @@ class PlotPanel:
             ),
             title=DEFLECTION_TITLE,
             scales=error_scales(decades(floor=ERROR_FLOOR_MM)),
+            # as the error chart's: a label every decade, room above for the top one's
+            axes=(uplot.Axis(), log_axis(*decades(floor=ERROR_FLOOR_MM))),
+            padding=(14, 12, 0, 0),
             aspect=1.6,
             visible=False,
         )
+        self._y_deflection = decades(floor=ERROR_FLOOR_MM)
 
     def update(self, res: Any, baseline: Any | None) -> None:
         """Refresh every chart from a PipelineResult (``baseline``: unsplit PipelineResult)."""
@@ -253,6 +257,9 @@ class PlotPanel:
         t, *curves = decimate(sim.t, ys)
         curves = [np.maximum(c, ERROR_FLOOR_MM) for c in curves]  # 0 is drawn at the floor
         y = decades(*curves, floor=ERROR_FLOOR_MM)
+        if y != self._y_deflection:  # the ticks before the range, as on the error chart
+            self.deflection.axes = (uplot.Axis(), log_axis(*y))
+            self._y_deflection = y
         fitted(self.deflection, (t, *curves), error_scales(y), self._ranges)
 
     def mark(self, t_s: float, *, now: float | None = None, force: bool = False) -> bool:

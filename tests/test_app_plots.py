@@ -121,7 +121,8 @@ def test_the_deflection_chart_shows_only_for_elastic_joints(ref_contour, robot):
     charts = []
 
     def add(**kw):
-        charts.append(SimpleNamespace(visible=kw.get("visible", True), title=kw.get("title")))
+        charts.append(SimpleNamespace(visible=kw.get("visible", True), title=kw.get("title"),
+                                      padding=kw.get("padding"), axes=kw.get("axes")))  # fmt: skip
         return charts[-1]
 
     panel = PlotPanel(SimpleNamespace(add_uplot=add))
@@ -136,6 +137,11 @@ def test_the_deflection_chart_shows_only_for_elastic_joints(ref_contour, robot):
     assert chart.visible is True
     t, tip, part, err = chart.data
     assert 1.0 < float(np.max(tip)) < 5.0  # mm
+    # a label at each decade of its range, with room above the top one (it was clipped)
+    lo, hi = chart.scales["y"]["range"]
+    assert chart.padding[0] > 0 and lo <= float(np.max(tip)) <= hi
+    y = chart.axes[1]
+    assert y["splits"][0] == lo and y["splits"][-1] == hi and y["values"][-1]
     # the shift from the rigid arm's spot: |shift| ≤ |elastic error| + |rigid error| (the two
     # errors may partly cancel, so the shift alone can pass the elastic arm's error)
     assert 0.0 < float(np.max(part)) <= float(np.max(err)) + float(np.max(rigid.sim.err)) * 1e3
