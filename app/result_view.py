@@ -24,7 +24,7 @@ from mmlib.result import Result, Status
 from mmlib.stages.planner_jerk import limits_message
 
 from .panels.base import table_rows
-from .panels.job import drive_rows, job_markdown
+from .panels.job import cell, drive_rows, job_markdown
 from .scene import error_scale_mm
 from .worker import JobResult
 
@@ -275,15 +275,6 @@ class ResultDisplay:
 
 
 def summary_markdown(s: dict, baseline: Any | None) -> str:
-    def f(v: Any, nd: int = 3) -> str:
-        if v is None:
-            return "—"
-        if isinstance(v, list):
-            return ", ".join(f(x, nd) for x in v)
-        if isinstance(v, float):
-            return f"{v:.{nd}f}"
-        return str(v)
-
     rows = [
         ("status", s.get("status")),
         ("max error (mm)", s.get("max_err_mm")),
@@ -317,7 +308,7 @@ def summary_markdown(s: dict, baseline: Any | None) -> str:
         ("split", s.get("split")),
         ("compute (ms)", (s.get("timings_ms") or {}).get("total")),
     ]
-    body = "\n".join(f"| {k} | {f(v)} |" for k, v in rows)
+    body = "\n".join(f"| {k} | {cell(v)} |" for k, v in rows)
     return "| | |\n|---|---|\n" + body
 
 

@@ -91,7 +91,7 @@ def test_a_result_over_the_drive_limits_says_so_in_the_status_line_and_the_summa
     assert 'data-within-drive-limits="False"' in page and "drive limits passed" in page
     assert "joint 2&#x27;s jerk limit 2000 rad/s³" in page
     md = summary_markdown(s, None)
-    assert "| max jerk (rad/s³) | 100.000, 6000.000 |" in md
+    assert "| max jerk (rad/s³) | 100.0, 6000 |" in md
     assert "| drive limits held | ⚠ no: see the status line |" in md
     held = ResultDisplay.status_html(view, 3, "ok", False, "", s | {"within_drive_limits": True})
     assert "drive limits passed" not in held
@@ -108,11 +108,16 @@ def test_a_jobs_summary_shows_the_drive_limits_beside_the_peaks():
          "within_drive_limits": True, "binding_limit": "jerk_M2",
          "limits_cost_s": 0.012}  # fmt: skip
     md = job_markdown(s)
-    assert "| max jerk (rad/s³) | 1996.0000, 1992.0000 |" in md
-    assert "| jerk limit (rad/s³) | 2000.0000, 2000.0000 |" in md
+    assert "| max jerk (rad/s³) | 1996, 1992 |" in md
+    assert "| jerk limit (rad/s³) | 2000, 2000 |" in md
     assert "| drive limits held | yes |" in md
     assert "| binding limit | jerk_M2 |" in md
     assert "| the limits cost (s) | 0.0120 |" in md
+    # a design's and a job's values to the same digits
+    from mmdesigner.panels.job import cell
+
+    values = (0.0061, 1.41342, 159.87, 1996.0, 0.0, 12)
+    assert [cell(v) for v in values] == ["0.0061", "1.413", "159.9", "1996", "0", "12"]
     lifted = job_markdown({"status": "ok"})
     assert "| jerk limit (rad/s³) | none |" in lifted
 

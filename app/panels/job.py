@@ -5,6 +5,7 @@ job's figures (time, laser-on share, the part-by-part baseline, the worst error 
 from __future__ import annotations
 
 import html
+import math
 from typing import Any
 
 from mmlib.analysis.job import duplicates, job_visits, slower_contours
@@ -144,18 +145,23 @@ def drive_rows(s: dict) -> list[tuple[str, Any]]:
     ]
 
 
+def cell(v: Any) -> str:
+    """A Summary table's value (a design's and a job's alike): a float to four significant
+    digits and at most four decimals (0.0061 mm, 1.413 s, 159.9 N·m, 1996 rad/s³), a list
+    as its values, None as a dash."""
+    if v is None:
+        return "—"
+    if isinstance(v, list):
+        return ", ".join(cell(x) for x in v)
+    if isinstance(v, float):
+        if not math.isfinite(v) or v == 0.0:
+            return f"{v:g}"
+        return f"{v:.{min(4, max(0, 3 - math.floor(math.log10(abs(v)))))}f}"
+    return str(v)
+
+
 def job_markdown(s: dict) -> str:
     """The Summary folder's table for a job (the job summary of docs/interfaces.md)."""
-
-    def f(v: Any, nd: int = 4) -> str:
-        if v is None:
-            return "—"
-        if isinstance(v, float):
-            return f"{v:.{nd}f}"
-        if isinstance(v, list):
-            return ", ".join(f(x, nd) for x in v)
-        return str(v)
-
     rows = [
         ("status", s.get("status")),
         ("contours", f"{s.get('n_contours')} of {s.get('n_contours_drawn')} drawn"),
@@ -179,7 +185,7 @@ def job_markdown(s: dict) -> str:
         ("travel length (m)", s.get("travel_length_m")),
         ("compute (ms)", (s.get("timings_ms") or {}).get("total")),
     ]  # fmt: skip
-    return "| | |\n|---|---|\n" + table_rows([(k, f(v)) for k, v in rows])
+    return "| | |\n|---|---|\n" + table_rows([(k, cell(v)) for k, v in rows])
 
 
 class JobPanel(Panel):
