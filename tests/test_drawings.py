@@ -133,6 +133,27 @@ def test_blocks_inserted_with_their_transforms():
     assert cs[1].source.startswith("LWPOLYLINE in INSERT #")
 
 
+def test_what_cad_hides_is_not_marked_and_is_named():
+    """Layers that are off or frozen and invisible entities are neither shown nor plotted by
+    CAD: construction lines were marked. A block's layer-"0" entities take the layer of the
+    INSERT that places it (and hide with it when that layer is off), its entities on layers of
+    their own keep them; a block placed on a frozen layer hides whole."""
+    cs, r = _read("hidden.dxf")
+    got = sorted((c.source.split(" #")[0], c.layer) for c in cs)
+    assert got == sorted([("LWPOLYLINE", "CUT"), ("CIRCLE in INSERT", "CUT"),
+                          ("LWPOLYLINE in INSERT", "MARK"), ("LWPOLYLINE in INSERT", "MARK")])  # fmt: skip
+    lo, hi = (
+        np.min([c.bounds()[0] for c in cs], axis=0),
+        np.max([c.bounds()[1] for c in cs], axis=0),
+    )
+    np.testing.assert_allclose((hi - lo) * 1e3, (100.0, 60.0), atol=1e-9)  # not the off line's
+    note = next(n for n in r.notes if n.startswith("not marked (hidden in the drawing"))
+    for part in ("1 LINE on the off layer 'CONSTR'", "1 CIRCLE on the off layer 'CONSTR'",
+                 "1 CIRCLE on the frozen layer 'FROZEN'", "1 INSERT on the frozen layer 'FROZEN'",
+                 "1 invisible CIRCLE"):  # fmt: skip
+        assert part in note, note
+
+
 def test_strays_are_skipped_and_named_not_a_refusal():
     cs, r = _read("strays.dxf")
     assert len(cs) == 2  # the plate and its hole

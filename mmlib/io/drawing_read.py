@@ -346,22 +346,33 @@ def read_dxf(data: bytes, tol_m: float, max_points: int, unit_m: float | None) -
     if unit_m is not None:
         unit, why = unit_m, "the unit given (the file's $INSUNITS ignored)"
     tol = tol_m / unit
+    walk = _DxfWalk(tol, max_points, _hidden_layers(doc))
     notes: list[str] = []
-    paths: list[DrawnPath] = []
-    skipped: Counter[str] = Counter()
-    _dxf_walk(doc.modelspace(), tol, max_points, paths, skipped, "", "", 0)
-    if not paths:  # a drawing kept on a sheet (paper space) only
+    walk.entities(doc.modelspace(), "", "", "0", 0)
+    if not walk.paths:  # a drawing kept on a sheet (paper space) only
         for layout in doc.layouts:
             if layout.name == "Model":
                 continue
-            on_sheet: Counter[str] = Counter()
-            _dxf_walk(layout, tol, max_points, paths, on_sheet, "", "", 0)
-            if paths:
+            on_sheet = _DxfWalk(tol, max_points, walk.hidden_layers)
+            on_sheet.entities(layout, "", "", "0", 0)
+            if on_sheet.paths:
                 notes.append(f"the model space has no lines: read the sheet {layout.name!r}")
-                skipped = on_sheet
+                walk = on_sheet
                 break
-    return Drawing(tuple(paths), unit, why, tuple(sorted(skipped.items())), notes=tuple(notes),
-                   user_unit_m=unit)  # fmt: skip
+    notes += [n for n in [walk.hidden_note()] if n]
+    return Drawing(tuple(walk.paths), unit, why, tuple(sorted(walk.skipped.items())),
+                   notes=tuple(notes), user_unit_m=unit)  # fmt: skip
+
+
+def _hidden_layers(doc) -> dict[str, str]:
+    """The layers CAD neither shows nor plots, by lower-case name (DXF layer names ignore
+    case): "off" or "frozen"."""
+    out: dict[str, str] = {}
+    for layer in doc.layers:
+        state = "frozen" if layer.is_frozen() else "off" if layer.is_off() else None
+        if state:
+            out[str(layer.dxf.name).lower()] = state
+    return out
 
 
 def _dxf_name(e, via: str) -> str:
@@ -373,39 +384,91 @@ def _dxf_name(e, via: str) -> str:
 _NOT_DRAWN = ("VIEWPORT",)  # the sheet's window onto the model, not part of the drawing
 
 
-def _dxf_walk(entities, tol, max_points, paths, skipped, via: str, whole: str, depth: int):
-    """Paths of ``entities`` into ``paths``; ``via``: the INSERT they are in, ``whole``: the
-    polyline they are pieces of (its name names them)."""
-    for e in entities:
-        kind = e.dxftype()
-        name = whole or _dxf_name(e, via)
-        if kind in _EXPLODED and depth < 16:
-            try:
-                parts = list(e.virtual_entities())
-            except Exception:  # a damaged block or polyline: counted, not read
-                skipped[f"unreadable {kind}"] += 1
+class _DxfWalk:
+    """The paths of a DXF's entities, and what was not read: entities that draw no line by
+    kind (:attr:`skipped`), and those the drawing hides (:attr:`hidden`: on a layer that is
+    off or frozen, or invisible themselves), which CAD neither shows nor plots. An entity of
+    a block on layer "0" is drawn on the layer of the INSERT that places it, as CAD draws it."""
+
+    def __init__(self, tol: float, max_points: int, hidden_layers: dict[str, str]) -> None:
+        self.tol = tol
+        self.max_points = max_points
+        self.hidden_layers = hidden_layers
+        self.paths: list[DrawnPath] = []
+        self.skipped: Counter[str] = Counter()
+        self.hidden: Counter[tuple[str, str]] = Counter()  # (what, why) → count
+        self.points = 0
+
+    def entities(self, entities, via: str, whole: str, outer: str, depth: int) -> None:
+        """``via``: the INSERT they are in; ``whole``: the polyline they are pieces of (its
+        name names them); ``outer``: the layer a block's layer-"0" entity takes."""
+        for e in entities:
+            kind = e.dxftype()
+            name = whole or _dxf_name(e, via)
+            own = str(getattr(e.dxf, "layer", "0"))
+            layer = outer if own == "0" else own
+            if self._hides(e, kind, layer):
                 continue
-            if kind == "INSERT":
-                _dxf_walk(parts, tol, max_points, paths, skipped, name, "", depth + 1)
-            else:
-                _dxf_walk(parts, tol, max_points, paths, skipped, via, name, depth + 1)
-            continue
-        layer = str(getattr(e.dxf, "layer", "0"))
-        budget = max_points - sum(len(p.points) for p in paths)
+            if kind in _EXPLODED and depth < 16:
+                try:
+                    parts = list(e.virtual_entities())
+                except Exception:  # a damaged block or polyline: counted, not read
+                    self.skipped[f"unreadable {kind}"] += 1
+                    continue
+                if kind == "INSERT":
+                    self.entities(parts, name, "", layer, depth + 1)
+                else:  # a polyline's pieces are on its layer
+                    self.entities(parts, via, name, layer, depth + 1)
+                continue
+            self._entity(e, kind, layer, name)
+
+    def _hides(self, e, kind: str, layer: str) -> bool:
+        """Whether the drawing hides ``e`` (counted in :attr:`hidden` when it does)."""
+        if e.dxf.get("invisible", 0):
+            self.hidden[(kind, "invisible")] += 1
+            return True
+        state = self.hidden_layers.get(layer.lower())
+        # a block placed on a layer that is off still shows its entities on layers of their
+        # own (those on "0" take the off layer and hide); a frozen one hides all of them
+        if state is not None and not (kind == "INSERT" and state == "off"):
+            self.hidden[(kind, f"on the {state} layer {layer!r}")] += 1
+            return True
+        return False
+
+    def _entity(self, e, kind: str, layer: str, name: str) -> None:
+        budget = self.max_points - self.points
+        got: DrawnPath | None = None
         if kind == "LINE":
             pts = np.array([tuple(e.dxf.start)[:2], tuple(e.dxf.end)[:2]], dtype=float)
             if np.any(np.abs(pts[1] - pts[0]) > 1e-12):  # a zero-length line draws nothing
-                paths.append(DrawnPath(pts, False, layer, name))
+                got = DrawnPath(pts, False, layer, name)
         elif kind in _CURVES:
-            poly, dev, closed = _dxf_curve(e, tol, budget)
-            paths.append(DrawnPath(poly, closed, layer, name, dev))
+            poly, dev, closed = _dxf_curve(e, self.tol, budget)
+            got = DrawnPath(poly, closed, layer, name, dev)
         elif kind not in _NOT_DRAWN:
-            skipped[kind] += 1
-        if sum(len(p.points) for p in paths[-1:]) > budget:
+            self.skipped[kind] += 1
+        if got is None:
+            return
+        if len(got.points) > budget:
             raise CurveBudgetError(
-                f"drawing has more than {max_points:,} points after discretising curves "
+                f"drawing has more than {self.max_points:,} points after discretising curves "
                 "(the limit): simplify it"
             )
+        self.paths.append(got)
+        self.points += len(got.points)
+
+    def hidden_note(self) -> str | None:
+        """'not marked (hidden in the drawing): 1 LINE on the off layer 'CONSTR', 1 invisible
+        CIRCLE' (None when nothing was hidden)."""
+        items = [
+            f"{n} invisible {kind}" if why == "invisible" else f"{n} {kind} {why}"
+            for (kind, why), n in sorted(self.hidden.items(), key=lambda kv: kv[0][::-1])
+        ]
+        if not items:
+            return None
+        return "not marked (hidden in the drawing, as CAD neither shows nor plots it): " + (
+            ", ".join(items)
+        )
 
 
 def _dxf_curve(e, tol: float, budget: int) -> tuple[np.ndarray, float, bool]:

@@ -71,7 +71,35 @@ def block() -> None:
     doc.saveas(HERE / "block.dxf")
 
 
+def hidden() -> None:
+    """What CAD neither shows nor plots, beside what it does: a line on a layer that is off, a
+    circle on a frozen layer, an invisible circle on CUT, and two blocks. HOLE (a circle on
+    layer "0" and a square on its own layer MARK) is placed on CUT, whose circle is drawn on
+    CUT, and on the off layer CONSTR, whose circle hides with it while its square shows; a
+    block placed on the frozen layer hides whole."""
+    doc = ezdxf.new("R2010", units=4)
+    doc.layers.add("CUT")
+    doc.layers.add("MARK")
+    doc.layers.add("CONSTR").off()
+    doc.layers.add("FROZEN").freeze()
+    blk = doc.blocks.new("HOLE")
+    blk.add_circle((0, 0), 5, dxfattribs={"layer": "0"})
+    blk.add_lwpolyline([(-2, -2), (2, -2), (2, 2), (-2, 2)], close=True,
+                       dxfattribs={"layer": "MARK"})  # fmt: skip
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (100, 0), (100, 60), (0, 60)], close=True,
+                       dxfattribs={"layer": "CUT"})  # fmt: skip
+    msp.add_line((0, -20), (100, -20), dxfattribs={"layer": "CONSTR"})
+    msp.add_circle((50, 30), 10, dxfattribs={"layer": "FROZEN"})
+    msp.add_circle((80, 30), 6, dxfattribs={"layer": "CUT", "invisible": 1})
+    msp.add_blockref("HOLE", (20, 30), dxfattribs={"layer": "CUT"})
+    msp.add_blockref("HOLE", (50, 45), dxfattribs={"layer": "CONSTR"})
+    msp.add_blockref("HOLE", (80, 45), dxfattribs={"layer": "FROZEN"})
+    doc.saveas(HERE / "hidden.dxf")
+
+
 if __name__ == "__main__":
     entities()
     strays()
     block()
+    hidden()
