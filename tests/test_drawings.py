@@ -154,6 +154,20 @@ def test_what_cad_hides_is_not_marked_and_is_named():
         assert part in note, note
 
 
+def test_an_svg_symbol_is_drawn_where_it_is_used_and_hidden_shapes_are_counted():
+    """A <symbol> is drawn only where a <use> places it: an unused one was marked, a used one
+    twice (once where it stands). Shapes hidden by display none on a group (which svgelements
+    leaves out without a word), opacity 0 and visibility hidden are all counted."""
+    cs, r = _read("symbols.svg")
+    assert len(cs) == 2
+    square, hole = sorted(cs, key=lambda c: -c.length)
+    np.testing.assert_allclose(_size_mm(square), (80.0, 80.0), atol=1e-6)
+    np.testing.assert_allclose(_size_mm(hole), (8.0, 8.0), atol=2 * TOL_MM)
+    np.testing.assert_allclose(np.mean(hole.bounds(), axis=0) - square.bounds()[0],
+                               (0.040, 0.040), atol=1e-6)  # fmt: skip  # at (50, 50) mm
+    assert "not marked (no lines to follow): 3 hidden shape" in r.notes
+
+
 def test_strays_are_skipped_and_named_not_a_refusal():
     cs, r = _read("strays.dxf")
     assert len(cs) == 2  # the plate and its hole

@@ -186,6 +186,7 @@ def read_svg(data: bytes, tol_m: float, max_points: int, unit_m: float | None) -
 
     root = _svg_root_attrs(data)
     data, sized = _sized_root(data, drop_size=unit_m is not None)
+    data, undisplayed = _symbols_as_definitions(data)
     if unit_m is not None:  # the user units are what the override says: no viewport scale
         unit, why = unit_m, "the unit given (the file's width and height ignored)"
         user = unit_m
@@ -196,10 +197,12 @@ def read_svg(data: bytes, tol_m: float, max_points: int, unit_m: float | None) -
     tol = tol_m / unit
     paths: list[DrawnPath] = []
     skipped: Counter[str] = Counter()
+    if undisplayed:  # (svgelements leaves them out without a word)
+        skipped["hidden shape"] += undisplayed
     total = 0
     for k, el in enumerate(svg.elements()):
         if isinstance(el, se.Shape):
-            if el.values.get("display") == "none" or el.values.get("visibility") == "hidden":
+            if _svg_hidden(el):
                 skipped["hidden shape"] += 1
                 continue
             got = _svg_shape_paths(el, k, tol, max_points - total)
@@ -248,6 +251,62 @@ def _sized_root(data: bytes, drop_size: bool) -> tuple[bytes, tuple[float, float
     root.set("width", repr(wpx))
     root.set("height", repr(hpx))
     return etree.tostring(root), (wpx, hpx)
+
+
+_SVG_SHAPES = ("path", "rect", "circle", "ellipse", "line", "polyline", "polygon")
+# what draws nothing where it stands: definitions, drawn where a <use> or a reference puts them
+_SVG_DEFINITIONS = ("defs", "symbol", "clipPath", "mask", "marker", "pattern")
+
+
+def _symbols_as_definitions(data: bytes) -> tuple[bytes, int]:
+    """The SVG with each ``<symbol>`` moved into a ``<defs>`` (a symbol is drawn only where a
+    ``<use>`` places it, and svgelements drew it where it stands too: an unused one was
+    marked, a used one twice), and the count of shapes ``display: none`` hides (svgelements
+    leaves them out without a word)."""
+    from lxml import etree
+
+    root = etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False))
+    symbols = [el for el in root.iter() if _local(el) == "symbol"]
+    if symbols:
+        defs = etree.SubElement(root, f"{{{_SVG_NS}}}defs")
+        for el in symbols:
+            defs.append(el)  # (lxml moves an element appended elsewhere)
+    undisplayed = sum(1 for el in root.iter() if _local(el) in _SVG_SHAPES and _undisplayed(el))
+    return (etree.tostring(root) if symbols else data), undisplayed
+
+
+_SVG_NS = "http://www.w3.org/2000/svg"
+
+
+def _local(el) -> str:
+    tag = el.tag
+    return tag.rsplit("}", 1)[-1] if isinstance(tag, str) else ""
+
+
+def _undisplayed(el) -> bool:
+    """Whether ``display: none`` on the element or a group around it hides it (not a
+    definition's shape, which draws only where it is used)."""
+    node = el
+    while node is not None:
+        if _local(node) in _SVG_DEFINITIONS:
+            return False
+        style = (node.get("style") or "").replace(" ", "").lower()
+        if node.get("display") == "none" or "display:none" in style:
+            return True
+        node = node.getparent()
+    return False
+
+
+def _svg_hidden(el) -> bool:
+    """A shape the drawing hides: invisible, or fully transparent (opacity 0 on it or, as
+    svgelements hands it on, a group around it)."""
+    v = el.values
+    if v.get("display") == "none" or v.get("visibility") == "hidden":
+        return True
+    try:
+        return float(v.get("opacity", 1.0)) <= 0.0
+    except (TypeError, ValueError):
+        return False
 
 
 def _svg_source(el, k: int) -> str:
