@@ -47,6 +47,25 @@ def test_svg_sizes_as_css_defines_them(name, size_mm, why):
     assert r.notes[0].startswith("drawing ") and why in r.notes[0], r.notes[0]
 
 
+@pytest.mark.parametrize(
+    ("size", "why"),
+    [
+        ('width="100mm" height="20mm"', 'from height="20mm" (mm) over a viewBox 10 tall: 1 user unit = 2 mm'),
+        ('height="20mm"', 'from height="20mm" (mm) over a viewBox 10 tall: 1 user unit = 2 mm'),
+        ('width="100mm"', 'from width="100mm" (mm) over a viewBox 10 wide: 1 user unit = 10 mm'),
+        ('width="1e308mm" height="10mm"', 'from height="10mm" (mm) over a viewBox 10 tall'),
+    ],
+)  # fmt: skip
+def test_the_size_note_names_the_side_the_viewbox_takes_its_scale_from(tmp_path, size, why):
+    """meet takes the smaller of the two scales: the note named the width where the height
+    set it, and a viewBox "wide" where it was its height."""
+    f = tmp_path / "u.svg"
+    f.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" {size} viewBox="0 0 10 10">'
+                 '<rect x="1" y="1" width="5" height="5" stroke="red" fill="none"/></svg>')  # fmt: skip
+    _, r = read_contours(f, as_drawn=True, drawing=ALL)
+    assert any(why in n for n in r.notes), r.notes
+
+
 def test_every_element_kind_under_nested_transforms():
     cs, _ = _read("transforms.svg")
     by = {c.source: c for c in cs}

@@ -155,28 +155,39 @@ def _viewbox(text: str | None) -> tuple[float, float] | None:
 def svg_unit_why(attrs: dict[str, str], sized: tuple[float, float] | None) -> tuple[float, str]:
     """The size of an SVG's user unit (m; x's when they differ) and why, in words; ``sized``:
     the root's width and height in px as CSS reads them (None: not given)."""
-    w = attrs.get("width")
+    w, h = attrs.get("width"), attrs.get("height")
     if sized is None:
         said = f'width="{w}"' if w else "no width"
         return PX_M, f"{said}: user units read as px (96 px/in), as a browser does"
-    unit = (_css_px(w) or (0.0, ""))[1] if w else ""
-    css = "unitless: px, 96 px/in" if unit == "" else ("96 px/in" if unit == "px" else unit)
-    given = f'width="{w}" ({css})' if w else f'height="{attrs.get("height")}"'
     vb = _viewbox(attrs.get("viewBox"))
     if vb is None:
+        given = _given("width", w) or _given("height", h)
         return PX_M, f"from {given} and no viewBox: user units are px"
     sx, sy = sized[0] / vb[0], sized[1] / vb[1]
     aspect = (attrs.get("preserveAspectRatio") or "xMidYMid meet").split()
     if aspect[0] == "none" and abs(sx - sy) > 1e-12 * sx:
+        given = " and ".join(g for g in (_given("width", w), _given("height", h)) if g)
         why = (f"from {given} over a viewBox {vb[0]:g} × {vb[1]:g} stretched "
                f"(preserveAspectRatio none): 1 user unit = {sx * PX_M * 1e3:.6g} mm across, "
                f"{sy * PX_M * 1e3:.6g} mm down")  # fmt: skip
         return sx * PX_M, why
     k = max(sx, sy) if aspect[-1] == "slice" else min(sx, sy)
-    return (
-        k * PX_M,
-        f"from {given} over a viewBox {vb[0]:g} wide: 1 user unit = {k * PX_M * 1e3:.6g} mm",
-    )
+    # the side whose scale the viewBox takes (meet: the smaller, slice: the larger); a side
+    # not given follows the other's
+    across = (sx == k and _css_px(w) is not None) or _css_px(h) is None
+    given = _given("width", w) if across else _given("height", h)
+    side = f"{vb[0]:g} wide" if across else f"{vb[1]:g} tall"
+    return k * PX_M, f"from {given} over a viewBox {side}: 1 user unit = {k * PX_M * 1e3:.6g} mm"
+
+
+def _given(name: str, text: str | None) -> str | None:
+    """'width="100mm" (mm)', as the size note names a root's width or height."""
+    if not text:
+        return None
+    m = _LENGTH.fullmatch(text)
+    unit = m.group(2).lower() if m else ""
+    css = "unitless: px, 96 px/in" if unit == "" else ("96 px/in" if unit == "px" else unit)
+    return f'{name}="{text}" ({css})'
 
 
 def read_svg(data: bytes, tol_m: float, max_points: int, unit_m: float | None) -> Drawing:
