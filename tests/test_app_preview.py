@@ -188,5 +188,5 @@ def test_the_automatic_placement_note_is_exact():
 
 
 def test_the_fit_hint_does_not_ask_for_another_upload():
-    hint = fits_hint(Placement((0.9, 0.0), 0.0, 4.0), 0.5)
+    hint = fits_hint(Placement((0.9, 0.0), 0.0, 4.0), 2.0)
     assert "scale 2 fits" in hint and "upload" not in hint

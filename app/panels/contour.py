@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import html
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,6 @@ from mmlib.resources import CONTOURS_DIR, REFERENCE_CONTOUR
 from mmlib.stages.contour import Contour, ContourError
 from mmlib.stages.workspace import (
     drawing_fitting_scale,
-    fitting_scale,
     geometry_problem,
     proposed_scale,
 )
@@ -153,25 +153,27 @@ def top_distance(cam: Any, extent_m: tuple[float, float]) -> tuple[float, float]
     return d, f / d
 
 
-def fits_hint(pl: Placement, k: float | None) -> str:
-    """The refusal's tail proposing the scale that fits (k: the factor that does, of the
-    placement's scale), or nothing when none helps or none is needed."""
-    if k is None or k >= 1.0:
+def fits_hint(pl: Placement, scale: float | None) -> str:
+    """The refusal's tail proposing the scale that fits (what Fit into reach applies), or
+    nothing when none helps or none is needed."""
+    if scale is None or scale >= pl.scale:
         return ""
-    return (f" — scale {proposed_scale(pl.scale * k):g} fits: press Fit into reach (or type it "
-            "in Scale under Placement)")  # fmt: skip
+    return (f" — scale {scale:g} fits: press Fit into reach (or type it in Scale under "
+            "Placement)")  # fmt: skip
 
 
-def reach_problem(contour: Contour, pl: Placement, robot: RobotParams) -> str | None:
+def reach_problem(
+    contour: Contour, pl: Placement, robot: RobotParams, fit: Callable[[], float | None]
+) -> str | None:
     """Why a placed drawing cannot be worked, with the scale that would fit when one does
-    (None: it can be worked)."""
+    (``fit``: Fit into reach's; None: it can be worked)."""
     bad = geometry_problem(contour, robot)
     if bad is None:
         return None
     msg = f"{bad[0]}: {bad[1]}"
     if bad[0] != "unreachable" or pl.offset_m is None:
         return msg
-    return msg + fits_hint(pl, fitting_scale(contour, pl.offset_m, robot))
+    return msg + fits_hint(pl, fit())
 
 
 def default_design(robot: RobotParams, params: Any) -> Design:
@@ -228,6 +230,8 @@ class ContourPanel(Panel):
         self.refused: tuple[str, bytes] | None = None  # the last drawing refused (Fit into reach)
         self.refused_placement: Placement | None = None  # the last placement typed and refused
         self.size_note = ("", "")  # (file name, the loader's note of its size, unit and why)
+        # the drawing Fit into reach last scaled, its bytes, the scale before and the one applied
+        self.fitted: tuple[str, bytes, float, float] | None = None
         with gui.add_folder("Draw", expand_by_default=False):
             self.draw_mode = gui.add_checkbox("Draw mode (click the plane)", False)
             self.draw_undo = gui.add_button("Undo point")
@@ -324,13 +328,14 @@ class ContourPanel(Panel):
             contours, pl, _ = job_from_bytes(
                 st.source.data, st.source.filename, placement=typed, robot=tab.robot
             )
-            self._check_job(st.source.filename, contours, pl)
+            self._check_job(st.source.filename, st.source.data, contours, pl, typed)
             self.next_placement, self.auto_in_force = typed, typed.offset_m is None
             self.refused_placement = None
             tab.load_job(contours, lambda cur: cur.replace(placement=pl))
             return
         contour, pl, _, _ = load_source(st.source.data, st.source.filename, typed, tab.robot)
-        bad = reach_problem(contour, pl, tab.robot)
+        name, data = st.source.filename, st.source.data
+        bad = reach_problem(contour, pl, tab.robot, lambda: self.fitting_scale(name, data, typed))
         if bad is not None:
             raise ContourError(bad)
         self.next_placement = typed
@@ -374,6 +379,8 @@ class ContourPanel(Panel):
         tab = self.tab
         ext = Path(name).suffix.lower().lstrip(".")
         drawing = ext in ("svg", "dxf")
+        if drawing:
+            self._unfit(name, content)
         typed = self.placement_typed() if drawing else None
         if drawing or (ext == "csv" and is_job_csv(content)):
             contours, pl, notes = job_from_bytes(content, name, placement=typed, robot=tab.robot)
@@ -382,7 +389,11 @@ class ContourPanel(Panel):
                 return
         contour, pl, ext, notes = load_source(content, name, typed, tab.robot)
         if drawing and pl is not None:
-            bad = reach_problem(contour, pl, tab.robot)
+            assert typed is not None
+            fit = typed
+            bad = reach_problem(
+                contour, pl, tab.robot, lambda: self.fitting_scale(name, content, fit)
+            )
             if bad is not None:
                 self.refused = (name, content)
                 raise ContourError(f"{name}: {bad}")
@@ -400,15 +411,19 @@ class ContourPanel(Panel):
         what = f"{len(contour.points)} points, {contour.length * 1e3:.1f} mm"
         tab.notify(f"Loaded {name}", load_note(what, notes))
 
-    def _check_job(self, name: str, contours: list[Contour], pl: Placement | None) -> None:
+    def _check_job(
+        self, name: str, data: bytes, contours: list[Contour], pl: Placement | None,
+        typed: Placement | None,
+    ) -> None:  # fmt: skip
         """Refuse a job with a contour that cannot be marked, naming it (index, where, why),
-        with the scale that fits the whole drawing when one does."""
+        with the scale that fits the whole drawing when one does (``typed``: the placement
+        it was placed with; None: a CSV, not placed)."""
         try:
             check_contours(contours, self.tab.robot)
         except JobError as e:
             fits = ""  # (out of reach or in the dead zone: a smaller scale may fit)
-            if pl is not None and pl.offset_m is not None:
-                fits = fits_hint(pl, drawing_fitting_scale(contours, pl.offset_m, self.tab.robot))
+            if pl is not None and pl.offset_m is not None and typed is not None:
+                fits = fits_hint(pl, self.fitting_scale(name, data, typed))
             raise ContourError(f"{name}: {e}{fits}") from None
 
     def _load_job(
@@ -417,13 +432,14 @@ class ContourPanel(Panel):
         """A drawing of several contours (or a CSV with a contour column) becomes a job
         (``example``: picked from the examples, placed in the middle of the reach)."""
         tab = self.tab
+        placed = ext != "csv" and not example
+        typed = self.placement_typed() if placed else None
         try:
-            self._check_job(name, contours, pl if ext != "csv" else None)
+            self._check_job(name, content, contours, pl if ext != "csv" else None, typed)
         except ContourError:
             self.refused = (name, content) if ext != "csv" else None
             raise
-        if ext != "csv" and not example:
-            typed = self.placement_typed()
+        if typed is not None:
             self.next_placement, self.auto_in_force = typed, typed.offset_m is None
         self.refused = self.refused_placement = None
         src = Source(ext, name, content if ext != "csv" else b"")
@@ -447,6 +463,41 @@ class ContourPanel(Panel):
         _, px_per_m = top_distance(self.tab.client.camera, (float(ext[0]), float(ext[1])))
         self.tab.scene.set_px_per_m(px_per_m, float(np.max(ext)), relayout=False)
 
+    def fitting_scale(self, name: str, data: bytes, typed: Placement) -> float | None:
+        """The scale Fit into reach applies to the drawing ``data`` placed as ``typed``: the
+        largest (up to ``typed``'s) at which all of it can be worked, checked again at that
+        scale where the automatic offset moves with it; None when no scale fits."""
+        robot = self.tab.robot
+        contours, pl, _ = job_from_bytes(data, name, placement=typed, robot=robot)
+        assert pl is not None and pl.offset_m is not None
+        k = drawing_fitting_scale(contours, pl.offset_m, robot)  # a job's or one contour
+        if k is None:
+            return None
+        scale = typed.scale if k >= 1.0 else proposed_scale(pl.scale * k)
+        for _ in range(FIT_ROUNDS if k < 1.0 else 0):
+            contours, pl, _ = job_from_bytes(data, name, placement=typed.replace(scale=scale),
+                                             robot=robot)  # fmt: skip
+            assert pl is not None and pl.offset_m is not None
+            k = drawing_fitting_scale(contours, pl.offset_m, robot)
+            if k is None or k >= 1.0:
+                break
+            scale = proposed_scale(scale * k)
+        return scale
+
+    def _unfit(self, name: str, content: bytes) -> None:
+        """A drawing other than the one Fit into reach scaled comes in at the scale typed
+        before the fit (a fit is the drawing's own: the next one came in at it, a 170 mm
+        part placed 42 mm wide, and said so only in a notification that closes itself)."""
+        fitted, self.fitted = self.fitted, None
+        if fitted is None or (fitted[0] == name and fitted[1] == content):
+            self.fitted = fitted
+            return
+        before, applied = fitted[2], fitted[3]
+        if self.pl_scale.value == applied:
+            with self.tab.sync():
+                self.pl_scale.value = before
+            self.tab.settle.cancel("pl_scale")
+
     def fit_into_reach(self) -> None:
         """Scale the drawing shown (or the last one refused, or at the scale last typed and
         refused) down until it fits in the reach: the scale is written into Scale and applied."""
@@ -459,29 +510,21 @@ class ContourPanel(Panel):
         else:
             raise ContourError("Fit into reach places a drawing: upload an SVG or DXF first")
         typed = self.refused_placement or self.placement_typed()  # (a refused typed scale's)
-        contours, pl, _ = job_from_bytes(data, name, placement=typed, robot=tab.robot)
-        assert pl is not None and pl.offset_m is not None
-        k = drawing_fitting_scale(contours, pl.offset_m, tab.robot)  # a job's or one contour
-        if k is None:
+        scale = self.fitting_scale(name, data, typed)
+        if scale is None:
+            _, pl, _ = job_from_bytes(data, name, placement=typed, robot=tab.robot)
+            assert pl is not None and pl.offset_m is not None
             raise ContourError(
                 f"{name}: no scale fits: its centre ({pl.offset_m[0] * 1e3:.1f}, "
                 f"{pl.offset_m[1] * 1e3:.1f}) mm cannot be worked; move it (Offset) instead"
             )
-        if k >= 1.0 and self.refused is None and self.refused_placement is None:
-            tab.notify("Fit into reach", f"{name} fits at scale {pl.scale:g} already")
+        if scale >= typed.scale and self.refused is None and self.refused_placement is None:
+            tab.notify("Fit into reach", f"{name} fits at scale {typed.scale:g} already")
             return
-        scale = proposed_scale(pl.scale * min(k, 1.0))
-        for _ in range(FIT_ROUNDS):  # placed automatically, a smaller drawing moves: check again
-            contours, pl, _ = job_from_bytes(data, name, placement=typed.replace(scale=scale),
-                                             robot=tab.robot)  # fmt: skip
-            assert pl is not None and pl.offset_m is not None
-            k = drawing_fitting_scale(contours, pl.offset_m, tab.robot)
-            if k is None or k >= 1.0:
-                break
-            scale = proposed_scale(scale * k)
         with tab.sync():
             self.pl_scale.value = scale
         tab.settle.cancel("pl_scale")
+        self.fitted = (name, data, typed.scale, scale)
         if self.refused is not None:
             self.load_file(name, data)
         else:

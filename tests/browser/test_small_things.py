@@ -98,9 +98,18 @@ def test_too_large_a_drawing_is_refused_with_the_scale_that_fits_and_fit_into_re
         g = tab.worker.generation
         press(fit, lambda: tab.state.source.filename == "wide.svg", "the drawing placed")
         wait_until(lambda: tab.worker.generation > g, 30, "the drawing computed")
-        assert tab.state.placement.scale <= scale + 1e-12
+        # the scale the refusal proposed is the one Fit into reach applies
+        assert tab.state.placement.scale == scale
         assert geometry_problem(tab.state.contour, tab.robot) is None
         assert float(tab.contour_panel.pl_scale.text) == tab.state.placement.scale
+        idle(tab)
+        # the fit was that drawing's: the next one comes in at the scale before it, as drawn
+        g = tab.worker.generation
+        upload(page, "small.svg", wide_svg(200, 100), "image/svg+xml")
+        wait_until(lambda: tab.state.source.filename == "small.svg", 30, "the next drawing")
+        assert tab.state.placement.scale == 1.0
+        assert float(tab.contour_panel.pl_scale.text) == 1.0
+        wait_until(lambda: tab.worker.generation > g, 30, "the next drawing computed")
         idle(tab)
 
 
@@ -132,6 +141,6 @@ def test_too_large_a_job_is_refused_with_the_scale_that_fits_every_part(server, 
         g = tab.worker.generation
         press(fit, lambda: tab.job is not None and len(tab.job.contours) == 2, "the job placed")
         wait_until(lambda: tab.worker.generation > g, 30, "the job computed")
-        assert tab.state.placement.scale <= scale + 1e-12
+        assert tab.state.placement.scale == scale
         assert all(geometry_problem(c, tab.robot) is None for c in tab.job.contours)
         idle(tab)
