@@ -90,3 +90,31 @@ def test_a_contour_across_the_minus_x_axis_is_planned(robot):
     assert r.ok, r.message
     assert np.max(np.abs(np.diff(r.traj.theta, axis=0))) < 1e-3
     assert r.sim.max_err < 0.1e-3
+
+
+@pytest.mark.parametrize(
+    ("data", "why"),
+    [
+        ("x_mm,y_mm,contour\n1000,0,0\n".encode("utf-16"), "CSV file is UTF-16 text, not UTF-8"),
+        (b"x_mm,y_mm,contour\n1000,0,0\n\xe9\n", "CSV file is not UTF-8 text (line 3, byte 0xe9)"),
+        (b"x_mm,y_mm,contour\x00\n1000,0,0\n", "CSV file is binary data, not CSV text"),
+    ],
+    ids=["utf-16", "latin-1", "binary"],
+)
+def test_a_job_csv_that_is_not_utf8_text_is_refused_as_one_contours_is(tmp_path, capsys, data, why):
+    """A job's CSV said "cannot read it (UnicodeDecodeError)" where one contour's CSV named the
+    encoding and what to do."""
+    src = tmp_path / "bad.csv"
+    src.write_bytes(data)
+    assert main(["job", str(src), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"bad.csv: {why}" in err[0], err
+
+
+def test_a_job_csv_with_a_byte_order_mark_is_read():
+    from mmlib.io.job_io import job_from_bytes
+
+    contours, _, _ = job_from_bytes(
+        "\ufeffx_mm,y_mm,contour\n900,0,0\n940,0,0\n940,40,0\n".encode(), "bom.csv"
+    )
+    assert len(contours) == 1 and len(contours[0].points) == 3

@@ -13,6 +13,7 @@ import numpy as np
 
 from mmlib.design import DrawingOptions, Placement
 from mmlib.io.contour_io import read_contours
+from mmlib.io.text import decode_text
 from mmlib.model.params import RobotParams
 from mmlib.stages.contour import Contour, ContourError
 
@@ -76,10 +77,8 @@ def job_from_bytes(
     and the loader's notes."""
     name = Path(filename).name
     if Path(filename).suffix.lower() == ".csv":
-        try:
-            text = data.decode("utf-8")
-        except UnicodeDecodeError as e:
-            raise ContourError(f"{name}: cannot read it ({e.__class__.__name__})") from None
+        # the same words as one contour's CSV (UTF-16, binary, the first byte that is not UTF-8)
+        text = decode_text(data, f"{name}: CSV file", ContourError, binary="not CSV text")
         if placement is not None:
             raise ContourError(
                 f"{name}: a CSV job is in the arm's base frame: the placement flags apply to "
