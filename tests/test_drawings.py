@@ -93,8 +93,9 @@ def test_every_element_kind_under_nested_transforms():
 def test_unit_override_reads_user_units_as_given():
     cs, r = _read("unitless.svg", DrawingOptions(units=DrawingUnits.MM))
     np.testing.assert_allclose(_size_mm(cs[0]), (460.0, 220.0), atol=1e-9)
-    assert "the unit given" in r.notes[0]
-    cs, _ = _read("unitless.svg", DrawingOptions(units=DrawingUnits.PX72))
+    assert "the unit given, 1 unit = 1 mm (the file's width" in r.notes[0], r.notes[0]
+    cs, r = _read("unitless.svg", DrawingOptions(units=DrawingUnits.PX72))
+    assert "the unit given, 1 unit = 0.352778 mm (px72)" in r.notes[0], r.notes[0]
     np.testing.assert_allclose(_size_mm(cs[0]), (460 * 25.4 / 72, 220 * 25.4 / 72), atol=1e-9)
     cs, _ = _read("strays.dxf", DrawingOptions(units=DrawingUnits.MM))  # inches said: mm used
     np.testing.assert_allclose(_size_mm(cs[0]), (100 / 25.4, 60 / 25.4), atol=1e-9)

@@ -44,7 +44,14 @@ from mmlib.design import DEFAULT_CHORD_TOL_M, DrawingOptions, Placement
 from mmlib.io.delimited import sniff_delimiter, split_cells
 from mmlib.io.drawing_problems import MAX_DRAWING_NUMBER, drawing_problem, shown, xml_problem
 from mmlib.io.drawing_read import DXF_UNITS_M as _DXF_UNITS_M
-from mmlib.io.drawing_read import Drawing, DrawnPath, read_dxf, read_svg, skipped_note
+from mmlib.io.drawing_read import (
+    Drawing,
+    DrawnPath,
+    read_dxf,
+    read_svg,
+    skipped_note,
+    unit_words,
+)
 from mmlib.io.text import check_text, decode_utf8
 from mmlib.model.params import RobotParams
 from mmlib.stages.contour import Contour, ContourError
@@ -656,7 +663,8 @@ def _trimesh_dxf(
         if problem:
             raise ContourError(f"malformed DXF: {problem}; fix it or export it again")
     paths = tuple(DrawnPath(p, False, "", f"entity {k}", tol_m / unit) for k, p in enumerate(polys))
-    why = "read through trimesh: $INSUNITS, else $MEASUREMENT, else mm"
+    why = "the unit given" if unit_m is not None else "its $INSUNITS, else $MEASUREMENT, else mm"
+    why = f"read through trimesh, {unit_words(unit)} ({why})"
     return Drawing(paths, unit, why, user_unit_m=unit)
 
 

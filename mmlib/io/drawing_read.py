@@ -59,6 +59,17 @@ _DXF_UNIT_WORDS = {1: "in", 2: "ft", 4: "mm", 5: "cm", 6: "m", 8: "µin", 9: "mi
                    13: "µm", 14: "dm"}  # fmt: skip
 
 
+def unit_words(unit_m: float) -> str:
+    """A file unit as the notes name it: "1 unit = 25.4 mm (in)", "1 unit = 1 mm"."""
+    # (the names --units takes, then the DXF's)
+    named = {1e-3: "mm", 0.0254: "in", 0.0254 / 96: "px96", 0.0254 / 72: "px72",
+             0.0254 / 90: "px90"}  # fmt: skip
+    named |= {DXF_UNITS_M[c]: w for c, w in _DXF_UNIT_WORDS.items() if DXF_UNITS_M[c] not in named}
+    word = next((w for u, w in named.items() if math.isclose(u, unit_m, rel_tol=1e-12)), None)
+    size = f"1 unit = {unit_m * 1e3:.6g} mm"
+    return f"{size} ({word})" if word and word != "mm" else size
+
+
 class CurveBudgetError(ContourError):
     """A curve needing more points than the limit at the chord tolerance."""
 
@@ -199,7 +210,10 @@ def read_svg(data: bytes, tol_m: float, max_points: int, unit_m: float | None) -
     data, sized = _sized_root(data, drop_size=unit_m is not None)
     data, undisplayed = _symbols_as_definitions(data)
     if unit_m is not None:  # the user units are what the override says: no viewport scale
-        unit, why = unit_m, "the unit given (the file's width and height ignored)"
+        unit, why = (
+            unit_m,
+            f"the unit given, {unit_words(unit_m)} (the file's width and height ignored)",
+        )
         user = unit_m
     else:
         unit = PX_M
@@ -414,7 +428,7 @@ def read_dxf(data: bytes, tol_m: float, max_points: int, unit_m: float | None) -
     doc, _auditor = recover.read(io.BytesIO(data))
     unit, why = dxf_unit(doc)
     if unit_m is not None:
-        unit, why = unit_m, "the unit given (the file's $INSUNITS ignored)"
+        unit, why = unit_m, f"the unit given, {unit_words(unit_m)} (the file's $INSUNITS ignored)"
     tol = tol_m / unit
     walk = _DxfWalk(tol, max_points, _hidden_layers(doc))
     notes: list[str] = []
