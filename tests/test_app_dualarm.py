@@ -222,3 +222,14 @@ def test_the_dual_arm_is_framed_where_the_control_panel_leaves_the_canvas_free(v
     assert fill == pytest.approx(VIEW_FILL, abs=0.01)
     assert 0.5 * (lo[0] + hi[0]) == pytest.approx(0.5 * free, abs=2.0)
     assert np.dot(pos - look, [1.9, 2.3, 0.7]) > 0  # seen from the side the tab opened with
+
+
+def test_the_fig4_charts_are_labelled_with_the_default_grid_before_a_study():
+    """Before the study runs, the charts' legends read "0 kg, K=0e+00"; they name the masses
+    and stiffnesses the default grid will run."""
+    from mmdesigner.panels.dualarm_study import DEFAULT_KS, DEFAULT_MS, fig4_picks
+
+    picks = fig4_picks(None)
+    assert {DEFAULT_MS[i] for i, _ in picks} == {DEFAULT_MS[0], DEFAULT_MS[len(DEFAULT_MS) // 2],
+                                                  DEFAULT_MS[-1]}  # fmt: skip
+    assert all(DEFAULT_MS[i] > 0 and DEFAULT_KS[j] > 0 for i, j in picks)

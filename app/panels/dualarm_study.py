@@ -16,6 +16,8 @@ from ..worker import JobResult, Worker
 from .base import status_html
 from .dualarm_base import K_COLORS, DualArm, DualArmPanel, series
 
+# the default grid's masses and stiffnesses: what the charts are labelled with before a study
+DEFAULT_MS = np.asarray(grid_values(DEFAULT_GRID, DualArmParams())[0])
 DEFAULT_KS = np.asarray(grid_values(DEFAULT_GRID, DualArmParams())[1])
 
 
@@ -117,8 +119,8 @@ class DualArmStudyPanel(DualArmPanel):
         ser = [series("t (s)", "black")]
         curves = []
         for n, (i, j) in enumerate(picks):
-            m = 0.0 if st is None else st.masses_kg[i]
-            k = 0.0 if st is None else st.stiffnesses_N_m[j]
+            m = (DEFAULT_MS if st is None else st.masses_kg)[i]
+            k = (DEFAULT_KS if st is None else st.stiffnesses_N_m)[j]
             ser.append(series(f"{m:g} kg, K={k:.0e}", K_COLORS[n % len(K_COLORS)], dash=j > 0))
             if st is not None:
                 y = getattr(st, what)[ci, i, j]
@@ -155,7 +157,8 @@ class DualArmStudyPanel(DualArmPanel):
 
 def fig4_picks(st: StudyResult | None) -> list[tuple[int, int]]:
     """(mass, stiffness) indices drawn over time: lightest/middle/heaviest × softest/stiffest."""
-    nm, nk = (5, 5) if st is None else (len(st.masses_kg), len(st.stiffnesses_N_m))
+    ms, ks = (DEFAULT_MS, DEFAULT_KS) if st is None else (st.masses_kg, st.stiffnesses_N_m)
+    nm, nk = len(ms), len(ks)
     ms = sorted({0, nm // 2, nm - 1})
     ks = sorted({0, nk - 1})
     return [(i, j) for i in ms for j in ks]
