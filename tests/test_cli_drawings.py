@@ -130,3 +130,25 @@ def test_a_message_about_a_contour_names_its_entity(tmp_path, capsys):
     )
     code, _, err = run_cli(["job", svg], capsys)
     assert code == 2 and "contour 1 (path id=bow, centred at" in err and "crosses itself" in err
+
+
+def test_a_process_file_layer_the_drawing_has_not_is_a_user_error(tmp_path, capsys):
+    typo = tmp_path / "typo.toml"
+    typo.write_text('[layer."#FF0001"]\nenabled = false\n')
+    code, out, err = run_cli(["job", DATA / "entities.svg", "--process", typo], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and 'typo.toml: [layer."#FF0001"]' in lines[0]
+    assert "names no layer of the drawing (its layers:" in lines[0] and "'#ff0000'" in lines[0]
+    typo.write_text('[layer."#FF0000"]\nenabled = false\n')  # the colour, in capitals
+    code, out, err = run_cli(["job", DATA / "entities.svg", "--process", typo], capsys)
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("command", ["job", "run"])
+def test_the_summary_notes_are_the_printed_notes(tmp_path, capsys, command):
+    s = tmp_path / "s.json"
+    drawing = DATA / ("entities.svg" if command == "job" else "px_viewbox.svg")
+    code, out, _ = run_cli([command, drawing, "--scale", "0.3", "--summary", s], capsys)
+    printed = [n[len("note: ") :] for n in out.splitlines() if n.startswith("note: ")]
+    assert code == 0 and any("drawing" in n for n in printed)  # the loader's size and unit
+    assert json.loads(s.read_text())["notes"] == printed

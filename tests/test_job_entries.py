@@ -171,9 +171,10 @@ def test_a_small_contour_slowed_by_the_jobs_knots_is_tried_with_its_own(robot, m
 
 def test_a_job_without_its_part_by_part_baseline_still_reports(tmp_path, monkeypatch, capsys):
     """A contour that cannot be planned alone leaves the baseline null; the job is a result."""
-    monkeypatch.setattr(job, "part_by_part_duration", lambda *a, **k: float("nan"))
+    monkeypatch.setattr(job, "_alone", lambda *a, **k: (float("nan"), "no plan"))
     src = write_csv(tmp_path / "sheet.csv", sheet(2))
     out = tmp_path / "job.json"
     assert main(["job", str(src), "--as-is", "--summary", str(out)]) == 0
     assert json.loads(out.read_text())["part_by_part_duration_s"] is None
-    assert "part by part n/a" in capsys.readouterr().out
+    out_text = capsys.readouterr().out
+    assert "part by part n/a" in out_text and "alone cannot be planned (no plan)" in out_text

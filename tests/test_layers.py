@@ -44,9 +44,10 @@ def test_process_file_sets_each_layer_in_si():
 
 
 def test_layers_of_a_job_in_file_order_with_the_default_for_others():
-    cs = [Contour(SQUARE + k * 0.02, True, layer=n) for k, n in enumerate(["B", "CUT", "B", ""])]
+    names = ["B", "CUT", "B", "", "#ff0000", "HIDDEN"]
+    cs = [Contour(SQUARE + k * 0.02, True, layer=n) for k, n in enumerate(names)]
     got = parse_process(TEXT).for_contours(cs)
-    assert [x.name for x in got] == ["B", "CUT", ""]
+    assert [x.name for x in got] == ["B", "CUT", "", "#ff0000", "HIDDEN"]
     assert got[0].process.speed_m_s == pytest.approx(0.3)  # [default]
     assert got[1].process.kerf_m == pytest.approx(2e-4)
     assert job_layers(cs)[0].process == LayerProcess()
@@ -103,3 +104,29 @@ def test_design_file_keeps_the_chord_deviation_for_the_drawing_accuracy():
     d["contour"]["chord_dev_m"] = "x"
     with pytest.raises(design_file.DesignFileError, match="chord_dev_m must be a distance"):
         design_file.from_json(json.dumps(d))
+
+
+def test_a_layer_table_inherits_the_default_key_by_key():
+    got = {x.name: x.process for x in parse_process(TEXT).layers}
+    assert got["CUT"].speed_m_s == pytest.approx(0.3)  # [default]'s, under its own kerf
+    assert got["CUT"].kerf_m == pytest.approx(2e-4)
+    assert got["#ff0000"].speed_m_s == pytest.approx(0.5)  # its own over the default's
+    assert got["HIDDEN"].speed_m_s == pytest.approx(0.3) and not got["HIDDEN"].enabled
+
+
+def test_a_layer_table_that_names_no_layer_of_the_drawing_is_refused():
+    cs = [Contour(SQUARE + k * 0.02, True, layer=n) for k, n in enumerate(["IZREZ", "HOLES"])]
+    pf = parse_process('[layer."IZRZ"]\nenabled = false\n[layer."HOLES"]\npasses = 2\n', "t.toml")
+    with pytest.raises(ProcessFileError) as e:
+        pf.for_contours(cs)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith('t.toml: [layer."IZRZ"] names no layer')
+    assert "'IZREZ', 'HOLES'" in msg
+    # a name that differs only in case is the layer (CAD's layer names ignore case)
+    pf = parse_process('[layer."izrez"]\nenabled = false\n', "t.toml")
+    got = {x.name: x.process for x in pf.for_contours(cs)}
+    assert not got["IZREZ"].enabled and got["HOLES"].enabled
+    with pytest.raises(ProcessFileError) as e:
+        parse_process(TEXT).for_contours(cs)
+    tables = '[layer."CUT"], [layer."#ff0000"], [layer."HIDDEN"] name no layers'
+    assert tables in str(e.value)

@@ -157,8 +157,8 @@ class DualArmStudyPanel(DualArmPanel):
 
 def fig4_picks(st: StudyResult | None) -> list[tuple[int, int]]:
     """(mass, stiffness) indices drawn over time: lightest/middle/heaviest × softest/stiffest."""
-    ms, ks = (DEFAULT_MS, DEFAULT_KS) if st is None else (st.masses_kg, st.stiffnesses_N_m)
-    nm, nk = len(ms), len(ks)
+    grid = (DEFAULT_MS, DEFAULT_KS) if st is None else (st.masses_kg, st.stiffnesses_N_m)
+    nm, nk = len(grid[0]), len(grid[1])
     ms = sorted({0, nm // 2, nm - 1})
     ks = sorted({0, nk - 1})
     return [(i, j) for i in ms for j in ks]

@@ -8,7 +8,7 @@ import html
 import math
 from typing import Any
 
-from mmlib.analysis.job import duplicates, job_visits, slower_contours
+from mmlib.analysis.job import duplicates, job_visits, process_speed_level, slower_contours
 from mmlib.design import Params
 from mmlib.stages.job_order import Entries, JobSpec, Order
 
@@ -96,7 +96,7 @@ def job_html(s: dict | None, n_contours: int = 0) -> str:
 
 def speed_capped(s: dict) -> str | None:
     """The note when the marking speed is under the process speed set (None: it is not)."""
-    cap, v = s.get("speed_cap_m_s"), s.get("v_const_m_s")
+    cap, v = s.get("speed_cap_m_s"), process_speed_level(s)
     if cap is None or v is None or v >= cap * (1.0 - 1e-3):
         return None
     return (f"the process speed {cap:g} m/s is more than the arm can hold along this path: "

@@ -44,7 +44,14 @@ from mmlib.stages.flight import DEFAULT_ACCEL_M_S2, DEFAULT_SPEED_M_S
 from mmlib.stages.job_order import Entries, Order, Visit, containers, order_job, travel_length
 from mmlib.stages.job_path import JobPath, build_job_path
 from mmlib.stages.knots import MIN_GAP_M, merge_knots
-from mmlib.stages.layers import LAYER_KEYS, Layer, LayerProcess, job_layers, process_of
+from mmlib.stages.layers import (
+    LAYER_KEYS,
+    Layer,
+    LayerProcess,
+    job_layers,
+    process_of,
+    process_speed_level,
+)
 from mmlib.stages.micro import Trajectory, plan_trajectory, spot_trajectory
 from mmlib.stages.planner import PathDynamics, PlanResult, path_dynamics
 from mmlib.stages.planner_jerk import DriveLimits, drive_summary, hold_on_trajectory
@@ -703,7 +710,8 @@ class _Job:
         tm["simulate"] = (time.perf_counter() - t3) * 1e3
         self.ctl.report(0.8)
         t4 = time.perf_counter()
-        pbp = part_by_part_duration(self.contours, self.visits, p, robot)
+        base = part_by_part(self.contours, self.visits, p, robot, self.caps)
+        pbp = base.duration_s
         tm["part_by_part"] = (time.perf_counter() - t4) * 1e3
         status, message = "ok", ""
         on = traj.laser_on > 0
@@ -720,8 +728,8 @@ class _Job:
                           n_knots=len(spline.S), knots_s=knots,
                           part_by_part_s=pbp,
                           slowdown=slow)  # fmt: skip
-        slower = _slower_than_parts(plan.duration, pbp)
-        return out if slower is None else dataclasses.replace(out, notes=(*out.notes, slower))
+        said = [n for n in (base.note, _slower_than_parts(plan.duration, pbp)) if n]
+        return dataclasses.replace(out, notes=(*out.notes, *said)) if said else out
 
 
 _SLOWER = 1.01  # a job this many times its part-by-part baseline is said to be slower
@@ -941,43 +949,98 @@ def _held(pd: PathDynamics | None, plan: PlanResult | None, traj_of) -> float:
     return plan.duration
 
 
-def _alone(contour: Contour, params: Params, robot: RobotParams) -> float:
+def _alone(contour: Contour, params: Params, robot: RobotParams) -> tuple[float, str]:
     """One contour planned alone from rest to rest as a one-contour run plans it (the pipeline's
     own plan stage: its split, timing, planner, local slow-down where the scanner cannot hold
-    the spot, and drive limits held on the sampled trajectory), as the job holds its own."""
+    the spot, and drive limits held on the sampled trajectory), as the job holds its own; NaN
+    and why when it cannot be planned."""
     got = plan_contour(Design(contour, params), robot)
-    return got.plan.duration if got.traj is not None and got.plan is not None else math.nan
+    if got.traj is None or got.plan is None:
+        return math.nan, got.message or got.status.value
+    return got.plan.duration, ""
+
+
+MOVE_STEPS = 20  # a rest-to-rest move's planning grid has at least this many steps
 
 
 def point_to_point(a: np.ndarray, b: np.ndarray, robot: RobotParams, step_m: float) -> float:
     """A rest-to-rest straight move of the arm from a to b, time-optimal under the torques and
-    the drive limits (held on its sampled trajectory)."""
-    if float(np.linalg.norm(b - a)) < 1e-6:
-        return 0.0
+    the drive limits (held on its sampled trajectory); NaN when it cannot be planned."""
+    return _move(a, b, robot, step_m)[0]
+
+
+def _move(a: np.ndarray, b: np.ndarray, robot: RobotParams, step_m: float) -> tuple[float, str]:
+    """:func:`point_to_point` and why when it is NaN. The grid is at most ``step_m`` and at
+    least :data:`MOVE_STEPS` steps along the move: a move shorter than a few steps has too few
+    points for the drive limits (a 0.79 mm move on a 1 mm grid cannot be planned), and a few
+    steps overstate a short move's time (5 mm: 0.094 s on a 1 mm grid, 0.044 s converged)."""
+    length = float(np.linalg.norm(b - a))
+    if length < 1e-6:
+        return 0.0, ""
     line = Contour(np.vstack([a, b]))
     spline = unsplit(line)
-    pd, _st, _msg = path_dynamics(spline, robot.macro, step_m)
+    pd, _st, msg = path_dynamics(spline, robot.macro, min(step_m, length / MOVE_STEPS))
     if pd is None:
-        return math.nan
-    return _held(pd, _optimal(pd, robot, None),
-                 lambda pl: plan_trajectory(line, spline, pl, robot, split=False))  # fmt: skip
+        return math.nan, msg or "no path dynamics"
+    plan = _optimal(pd, robot, None)
+    if not plan.ok:
+        return math.nan, plan.message or plan.status.value
+    return _held(pd, plan,
+                 lambda pl: plan_trajectory(line, spline, pl, robot, split=False)), ""  # fmt: skip
 
 
-def part_by_part_duration(
-    contours: list[Contour], visits: list[Visit], params: Params, robot: RobotParams
-) -> float:
-    """Each visit planned alone from rest to rest, and point-to-point moves between them."""
+@dataclass(frozen=True)
+class Baseline:
+    """The part-by-part baseline: its duration (NaN when a piece of it cannot be planned) and,
+    then, a note naming the piece and why."""
+
+    duration_s: float
+    note: str = ""
+
+
+def part_by_part(
+    contours: list[Contour],
+    visits: list[Visit],
+    params: Params,
+    robot: RobotParams,
+    caps: Sequence[float | None] | None = None,
+) -> Baseline:
+    """Each visit planned alone from rest to rest, and point-to-point moves between them;
+    ``caps``: each contour's marking speed (its layer's, as the job marks it; None: the
+    design's process speed for all)."""
     total, prev = 0.0, None
-    p = params.replace(planner=params.planner)
+    step = max(params.grid_step_m, 1e-3)
     for v in visits:
         pts = v.path(contours[v.index])
         c = contours[v.index]
         alone = Contour(pts[:-1], closed=True) if c.closed else Contour(pts)
-        total += _alone(alone, p, robot)
+        cap = params.speed_cap_m_s if caps is None else caps[v.index]
+        t, why = _alone(alone, params.replace(speed_cap_m_s=cap), robot)
+        if not math.isfinite(t):
+            return Baseline(math.nan, f"part by part n/a: contour {v.index} alone cannot be "
+                                      f"planned ({why})")  # fmt: skip
+        total += t
         if prev is not None:
-            total += point_to_point(prev, pts[0], robot, max(p.grid_step_m, 1e-3))
-        prev = pts[-1]
-    return total
+            t, why = _move(prev[1], pts[0], robot, step)
+            if not math.isfinite(t):
+                d = float(np.linalg.norm(pts[0] - prev[1])) * 1e3
+                return Baseline(math.nan, f"part by part n/a: the move from contour {prev[0]} to "
+                                          f"contour {v.index} ({d:.2f} mm) cannot be planned "
+                                          f"({why})")  # fmt: skip
+            total += t
+        prev = (v.index, pts[-1])
+    return Baseline(total)
+
+
+def part_by_part_duration(
+    contours: list[Contour],
+    visits: list[Visit],
+    params: Params,
+    robot: RobotParams,
+    caps: Sequence[float | None] | None = None,
+) -> float:
+    """:func:`part_by_part`'s duration (NaN when a piece of it cannot be planned)."""
+    return part_by_part(contours, visits, params, robot, caps).duration_s
 
 
 # --- the summary ---------------------------------------------------------------------------------
@@ -1105,6 +1168,7 @@ def job_summary(res: JobResult, params: Params, robot: RobotParams) -> dict[str,
 
 
 __all__ = [
+    "Baseline",
     "Entries",
     "JobError",
     "JobResult",
@@ -1116,11 +1180,13 @@ __all__ = [
     "job_summary",
     "job_visits",
     "overlaps",
+    "part_by_part",
     "part_by_part_duration",
     "plan",
     "plan_design",
     "plan_job",
     "point_to_point",
+    "process_speed_level",
     "slower_contours",
     "with_contour_knots",
 ]

@@ -17,6 +17,7 @@ from mmlib.errors import UserInputError
 from mmlib.io import design_file
 from mmlib.io.atomic import write_text_atomic
 from mmlib.model.params import RobotParams
+from mmlib.stages.layers import process_speed_level
 
 
 class UsageError(UserInputError):
@@ -59,8 +60,9 @@ class Parser(argparse.ArgumentParser):
 
 def capped_note(asked_m_s: float | None, summary: dict) -> str | None:
     """A note when the process speed asked for is over what the torques allow (eq 17): the
-    contour is marked at the lower level, and a person who typed --speed 5 should know."""
-    v = summary.get("v_const_m_s")
+    contour is marked at the lower level, and a person who typed --speed 5 should know. A
+    job's contours on a layer with its own speed do not count: that speed is no cap of eq 17's."""
+    v = process_speed_level(summary)
     if asked_m_s is None or v is None or v >= asked_m_s * (1 - 1e-3):
         return None
     return (

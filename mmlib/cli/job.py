@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from mmlib.analysis.job import plan_design, slower_contours
+from mmlib.analysis.job import JobResult, plan_design, slower_contours
 from mmlib.cli.common import (
     UsageError,
     capped_note,
@@ -136,7 +136,8 @@ def run_command(args: argparse.Namespace) -> int:
     res = plan_design(design, robot, progress=show)
     if res.status not in WRITTEN:  # nothing half-written
         raise UsageError(f"{res.status}: {res.message}")
-    summary = dict(res.summary)
+    notes = _notes(loaded, res, params)
+    summary = dict(res.summary, notes=notes)  # the record of what was skipped and why
     traj = res.export_traj()
     if traj is not None and res.sim is not None:
         lengths = {i: c.length for i, c in enumerate(res.contours)}
@@ -151,15 +152,7 @@ def run_command(args: argparse.Namespace) -> int:
     if res.status in WRITTEN and (over := limits_message(res.summary)):  # written too
         print(f"warning: drive limits: {over}", file=sys.stderr)
     if not args.quiet:
-        notes = [*loaded, *res.notes]
-        if res.slowdown is not None and res.path is not None:
-            notes += res.slowdown.notes(res.v_const, res.path.contour.at)
         s = res.summary
-        v = s.get("v_const_m_s") or 0.0
-        for c, x in slower_contours(s):  # the torques hold these below the job's marking speed
-            notes.append(f"contour {c} is marked at {x:.3f} m/s ({x / v * 100:.0f} % of "
-                         f"{v:.3f} m/s: eq 17 on its path), its power scaled with the speed")  # fmt: skip
-        notes += [n for n in [elastic_note(s), capped_note(params.speed_cap_m_s, s)] if n]
         for note in notes:
             print(f"note: {note}")
         print(
@@ -172,6 +165,20 @@ def run_command(args: argparse.Namespace) -> int:
     if not args.quiet and (args.mcap or args.xy2) and "controller_points" in summary:
         print(export_line(summary))
     return 0
+
+
+def _notes(loaded: tuple[str, ...], res: JobResult, params: Params) -> list[str]:
+    """Every note of the job, as printed and as the summary's ``notes``: the loader's, the
+    plan's, the scanner's slow-downs, the contours eq 17 holds lower and the speed caps."""
+    notes = [*loaded, *res.notes]
+    if res.slowdown is not None and res.path is not None:
+        notes += res.slowdown.notes(res.v_const, res.path.contour.at)
+    s = res.summary
+    v = s.get("v_const_m_s") or 0.0
+    for c, x in slower_contours(s):  # the torques hold these below the job's marking speed
+        notes.append(f"contour {c} is marked at {x:.3f} m/s ({x / v * 100:.0f} % of "
+                     f"{v:.3f} m/s: eq 17 on its path), its power scaled with the speed")  # fmt: skip
+    return notes + [n for n in [elastic_note(s), capped_note(params.speed_cap_m_s, s)] if n]
 
 
 def _seconds(x: float | None) -> str:

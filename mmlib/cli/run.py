@@ -32,7 +32,7 @@ from mmlib.io.knots_file import load_knots
 from mmlib.io.robot_file import load_robot
 from mmlib.model.params import RobotParams
 from mmlib.numerics.kernels import one_shot
-from mmlib.pipeline import run
+from mmlib.pipeline import PipelineResult, run
 from mmlib.resources import DEFAULT_ROBOT_FILE
 from mmlib.result import WRITTEN, Status
 from mmlib.stages.elastic import elastic_note
@@ -149,13 +149,24 @@ def motion_estimate_s(design: Design) -> float | None:
     return None if not v else design.contour.length / v
 
 
+def _notes(loaded: tuple[str, ...], res: PipelineResult, design: Design) -> list[str]:
+    """Every note of the run, as printed and as the summary's ``notes``: the loader's
+    decisions (units, placement, paths left out), the scanner's slow-downs and the caps."""
+    said = list(loaded)
+    if res.slowdown is not None and res.plan is not None:
+        said += res.slowdown.notes(res.plan.v_const, design.contour.at)
+    said += [n for n in [elastic_note(res.summary)] if n]
+    return said + [n for n in [capped_note(design.params.speed_cap_m_s, res.summary)] if n]
+
+
 def run_command(args: argparse.Namespace) -> int:
     check_outputs(args.out, args.sim_out, args.summary, *export_outputs(args))
     robot = load_robot(args.robot)
     design, notes = load_design(args, robot)
     with one_shot(None if args.max_speed else motion_estimate_s(design)):
         res = run(design, robot, progress=progress_printer(sys.stderr.isatty() and not args.quiet))
-    summary = dict(res.summary)
+    said = _notes(notes, res, design)
+    summary = dict(res.summary, notes=said)  # what the run decided and skipped, as printed
     if args.max_speed:
         found = max_feasible_speed(design, robot, knots=args.max_speed_knots)
         summary["max_feasible_speed_m_s"] = found.speed_m_s
@@ -180,11 +191,6 @@ def run_command(args: argparse.Namespace) -> int:
     if over := limits_message(res.summary):  # written too: the drive would see it
         print(f"warning: drive limits: {over}", file=sys.stderr)
     if not args.quiet:
-        said = list(notes)  # the loader's decisions (units, placement, paths left out)
-        if res.slowdown is not None and res.plan is not None:
-            said += res.slowdown.notes(res.plan.v_const, design.contour.at)
-        said += [n for n in [elastic_note(res.summary)] if n]
-        said += [n for n in [capped_note(design.params.speed_cap_m_s, res.summary)] if n]
         for note in said:
             print(f"note: {note}")  # stdout: a failed run keeps its one stderr line
         s = res.summary

@@ -2,7 +2,7 @@
 lead-in/out (docs/drawings.md, "The process file"; the keys are
 :data:`mmlib.stages.layers.LAYER_KEYS`).
 
-    [default]            # every layer not named below (optional)
+    [default]            # every layer, key by key, unless its own table sets the key
     speed_mm_s = 300
 
     [layer."CUT"]        # a DXF layer by its name
@@ -17,17 +17,25 @@ lead-in/out (docs/drawings.md, "The process file"; the keys are
 
     [layer."HIDDEN"]
     enabled = false
+
+``[default]`` cascades key by key: ``CUT`` above is marked at 300 mm/s with its own kerf and
+lead-in, and a layer the file does not name has the default's settings. A layer table must name
+a layer of the drawing, by name or by the one name that differs from it only in case
+(:meth:`ProcessFile.matched` refuses a name the drawing has not): a misspelt name would
+otherwise go unused.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from mmlib.errors import UserInputError
-from mmlib.stages.layers import Layer, LayerError, LayerProcess, job_layers
+from mmlib.stages.layers import Layer, LayerError, LayerProcess, job_layers, layer_names
 
 
 class ProcessFileError(UserInputError):
@@ -38,12 +46,35 @@ class ProcessFileError(UserInputError):
 class ProcessFile:
     """What a process file sets: the process of the layers it names and of every other one."""
 
-    layers: tuple[Layer, ...] = ()
+    layers: tuple[Layer, ...] = ()  # each with [default]'s settings under its own
     default: LayerProcess = field(default_factory=LayerProcess)
+    label: str = "process file"  # the file's name, for messages
 
     def for_contours(self, contours) -> tuple[Layer, ...]:
-        """The job's layers (each one the contours use, in file order) with these processes."""
-        return job_layers(contours, self.layers, self.default)
+        """The job's layers (each one the contours use, in file order) with these processes;
+        ProcessFileError when a layer table names a layer the contours do not use."""
+        return job_layers(contours, self.matched(layer_names(contours)), self.default)
+
+    def matched(self, names: Sequence[str]) -> tuple[Layer, ...]:
+        """The layer tables on the drawing's layers ``names``: by name, else by the one name
+        that differs only in case (CAD's layer names and SVG's #rrggbb colours ignore case);
+        ProcessFileError, in one line, naming the tables that match none and listing the
+        drawing's layers (a misspelt name would otherwise go unused)."""
+        by_fold: dict[str, list[str]] = {}
+        for n in names:
+            by_fold.setdefault(n.casefold(), []).append(n)
+        out, unknown = [], []
+        for x in self.layers:
+            near = by_fold.get(x.name.casefold(), [])
+            if x.name in names:
+                out.append(x)
+            elif len(near) == 1:
+                out.append(dataclasses.replace(x, name=near[0]))
+            else:
+                unknown.append(x.name)
+        if unknown:
+            raise ProcessFileError(_unknown_layers(self.label, unknown, names))
+        return tuple(out)
 
 
 def parse_process(text: str, label: str = "process file") -> ProcessFile:
@@ -57,16 +88,24 @@ def parse_process(text: str, label: str = "process file") -> ProcessFile:
         raise ProcessFileError(
             f'{label}: unknown table {unknown[0]!r}: use [default] and [layer."NAME"]'
         )
+    base = _table(data, "default", label)
     try:
-        default = LayerProcess.from_dict(_table(data, "default", label), f"{label}: [default]")
+        default = LayerProcess.from_dict(base, f"{label}: [default]")
         layers = tuple(
-            Layer(str(name), LayerProcess.from_dict(_table(tbl, None, label, name),
+            Layer(str(name), LayerProcess.from_dict({**base, **_table(tbl, None, label, name)},
                                                     f'{label}: [layer."{name}"]'))
             for name, tbl in _table(data, "layer", label).items()
         )  # fmt: skip
     except LayerError as e:
         raise ProcessFileError(str(e)) from None
-    return ProcessFile(layers, default)
+    return ProcessFile(layers, default, label)
+
+
+def _unknown_layers(label: str, unknown: Sequence[str], names: Sequence[str]) -> str:
+    tables = ", ".join(f'[layer."{n}"]' for n in unknown)
+    which = "names no layer" if len(unknown) == 1 else "name no layers"
+    have = ", ".join(repr(n) for n in names) if names else "none"
+    return f"{label}: {tables} {which} of the drawing (its layers: {have})"
 
 
 def _table(data: Any, key: str | None, label: str, name: str = "") -> dict:

@@ -188,6 +188,21 @@ def process_of(layers: Iterable[Layer], name: str) -> LayerProcess:
     return next((layer.process for layer in layers if layer.name == name), LayerProcess())
 
 
+def process_speed_level(summary: Mapping[str, Any]) -> float | None:
+    """The highest speed a summary's contours that take the process speed (their layer sets
+    none) are marked at: under the process speed only where eq 17 holds them lower. None when
+    every marked contour has its layer's own speed (which is no cap of eq 17's)."""
+    v = summary.get("v_const_m_s")
+    layers = summary.get("layers")
+    if v is None or not layers:  # a one-contour run, or a job without its layers
+        return v
+    own = {int(c) for x in layers if x.get("speed_mm_s") is not None for c in x["contours"]}
+    by = summary.get("v_const_by_contour_m_s") or []
+    got = [float(x) for c, x in zip(summary.get("order") or [], by, strict=False)
+           if int(c) not in own and x is not None]  # fmt: skip
+    return max(got) if got else None
+
+
 __all__ = [
     "LAYER_KEYS",
     "NO_LAYER",
@@ -198,4 +213,5 @@ __all__ = [
     "job_layers",
     "layer_names",
     "process_of",
+    "process_speed_level",
 ]
