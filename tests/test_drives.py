@@ -14,8 +14,8 @@ import pytest
 from scipy import sparse
 from scipy.optimize import Bounds, linprog
 
-from mmlib.design import PARAMS, SPECS, Design, Params
-from mmlib.io.contour_io import load_contour
+from mmlib.design import PARAMS, SPECS, Design, DrawingOptions, Params
+from mmlib.io.contour_io import load_contour, read_contours
 from mmlib.io.robot_file import load_robot
 from mmlib.model.params import RobotParams
 from mmlib.pipeline import make_split, run
@@ -905,3 +905,18 @@ def test_the_rows_read_the_paths_third_derivative_just_inside_each_end(ref_splin
     names, _P, _Q, R, _Z, _L = rate_rows(pd, DriveLimits((2000.0, 2000.0), None))
     np.testing.assert_allclose(R[k, 0], pd.ends[k, 0, 0])  # the rows take the end's side
     assert not np.allclose(R[k, 0], mean)
+
+
+def test_a_half_millimetre_hole_is_planned_under_the_drive_limits(tmp_path):
+    """A 0.5 mm hole (a drawing's smallest feature, and a job's part-by-part baseline plans it
+    alone) had a planning grid of two steps on the 1 mm grid, too few for the drive limits'
+    rows: "infeasible: the planning grid needs at least four points"."""
+    svg = tmp_path / "hole.svg"
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="10mm" height="10mm" '
+                   'viewBox="0 0 10 10"><circle cx="5" cy="5" r="0.25" stroke="black" '
+                   'fill="none"/></svg>')  # fmt: skip
+    c = read_contours(svg, drawing=DrawingOptions(min_length_m=1e-4))[0][0]
+    res = run(Design(c, Params.defaults()))
+    assert res.plan.ok, res.message
+    assert res.summary["within_drive_limits"] is True, res.summary["drive_limits_over"]
+    assert res.summary["max_err_mm"] <= 0.02

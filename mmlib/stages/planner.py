@@ -27,6 +27,7 @@ from mmlib.numerics.kernels import KERNEL_MIN_POINTS, compiled, extreme_pass, pl
 from mmlib.stages.planner_jerk import DriveReport, sample_profile
 
 DEFAULT_GRID_STEP_M = 1e-3  # ΔS of the planning grid; the schema's default (mmlib.design)
+MIN_GRID_STEPS = 20  # the fewest steps of a planning grid (a path shorter than 20 of its steps)
 DEFAULT_SPEED_CAP_M_S = 0.53  # the process speed; the schema's default (mmlib.design)
 
 Progress = Callable[[float], None] | None
@@ -157,8 +158,11 @@ def grid_for(length_m: float, step_m: float, breaks: np.ndarray | None = None) -
     the path's ``breaks`` (where its third derivative jumps: a cubic's knots). An interval
     across a knot would give the rows the average of the two sides' θ‴, and the trajectory,
     sampled finer, the larger side: up to 9 % over a jerk limit on the bracket with the speed
-    cap lifted, where the rows see each side on its own with a node there."""
-    n = max(2, math.ceil(length_m / step_m - 1e-9))
+    cap lifted, where the rows see each side on its own with a node there. A path shorter
+    than :data:`MIN_GRID_STEPS` steps gets that many: a 0.5 mm hole on the 1 mm grid had two,
+    too few for the drive limits' rows (and a plan on a few steps overstates a short path's
+    time)."""
+    n = max(MIN_GRID_STEPS, math.ceil(length_m / step_m - 1e-9))
     S = np.linspace(0.0, length_m, n + 1)
     if breaks is None or n < 3:
         return S
