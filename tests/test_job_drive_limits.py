@@ -56,6 +56,7 @@ def test_a_job_under_the_drive_limits_beats_its_part_by_part_baseline(robot, nam
     assert len(res.visits) >= 2
     assert s["duration_s"] <= s["part_by_part_duration_s"]
     assert not any("one by one" in n for n in s["notes"])  # faster: no note
+    assert not any("below half its contour's marking speed" in n for n in s["notes"])
     # the spot's mean speed while marking: the level, a little below it (the ramps)
     assert 0.95 * s["v_const_m_s"] <= s["marking_mean_speed_m_s"] <= s["v_const_m_s"]
 
@@ -75,3 +76,9 @@ def test_a_job_slower_than_its_parts_under_tight_limits_says_so(robot):
     on = res.traj.laser_on > 0
     assert s["marking_mean_speed_m_s"] == pytest.approx(np.mean(res.traj.spot_speed[on]), abs=1e-4)
     assert s["marking_mean_speed_m_s"] < 0.5 * s["v_const_m_s"]
+    # the arm meets and leaves the contours crawling: the power follows, and the note says so
+    slow = [n for n in s["notes"] if "switches below half its contour's marking speed" in n]
+    share = np.array([*s["entry_speed_m_s"], *s["exit_speed_m_s"]]) / np.tile(
+        s["v_const_by_contour_m_s"], 2
+    )
+    assert len(slow) == 1 and f"at {int(np.sum(share < 0.5))} of {len(share)} switches" in slow[0]

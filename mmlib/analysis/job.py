@@ -728,11 +728,38 @@ class _Job:
                           n_knots=len(spline.S), knots_s=knots,
                           part_by_part_s=pbp,
                           slowdown=slow)  # fmt: skip
-        said = [n for n in (base.note, _slower_than_parts(plan.duration, pbp)) if n]
+        slow_on = _slow_switches(jp, traj, np.sqrt(levels2), [v.index for v in self.visits])
+        said = [n for n in (base.note, _slower_than_parts(plan.duration, pbp), slow_on) if n]
         return dataclasses.replace(out, notes=(*out.notes, *said)) if said else out
 
 
 _SLOWER = 1.01  # a job this many times its part-by-part baseline is said to be slower
+_SLOW_SWITCH = 0.5  # a laser switch below this share of its contour's level is said
+
+
+def _slow_switches(
+    jp: JobPath, traj: Trajectory, levels: np.ndarray, order: list[int]
+) -> str | None:
+    """The note when the arm meets or leaves contours far below their marking speed (the
+    flights between them are shaped by the torques, and the drive limits slow the arm into
+    them): the power follows the speed, which holds the energy per length only on a laser
+    whose power is linear down there."""
+    first, last = _switch_samples(jp, traj)
+    n = min(len(first), len(levels), len(order))
+    if n == 0:
+        return None
+    v = np.stack([traj.spot_speed[first[:n]], traj.spot_speed[last[:n]]], axis=1)
+    share = v / np.maximum(levels[:n, None], 1e-12)
+    low = share < _SLOW_SWITCH
+    if not np.any(low):
+        return None
+    k, end = np.unravel_index(int(np.argmin(share)), share.shape)
+    where = "start" if end == 0 else "end"
+    return (f"the laser switches below half its contour's marking speed at {int(low.sum())} of "
+            f"{2 * n} switches (slowest: contour {order[k]}'s {where} at {v[k, end]:.3f} m/s, "
+            f"{share[k, end] * 100:.0f} % of {levels[k]:.3f} m/s): the power follows the speed "
+            f"there (down to {share[k, end] * 100:.0f} %), which holds the energy per length on a "
+            "laser whose power is linear that low")  # fmt: skip
 
 
 def _slower_than_parts(job_s: float, parts_s: float) -> str | None:
