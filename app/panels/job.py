@@ -47,7 +47,8 @@ def slower_text(s: dict) -> str:
         return "none"
     named = ", ".join(f"#{c} at {x:.3f} m/s" for c, x in slow[:SLOWER_SHOWN])
     more = len(slow) - SLOWER_SHOWN
-    return f"{len(slow)}: {named}" + (f" and {more} more" if more > 0 else "")
+    # (not "5: #2", the order's form, where "5: #2" is contour 2 marked fifth)
+    return f"{plural(len(slow), 'contour')}, {named}" + (f" and {more} more" if more > 0 else "")
 
 
 def job_html(s: dict | None, n_contours: int = 0) -> str:
