@@ -130,7 +130,7 @@ def test_a_restored_designs_notice_names_its_knots_or_says_they_are_automatic():
 
 
 def test_the_contours_marked_slower_are_counted_in_words_not_in_the_orders_form():
-    """"5: #2 at 0.347 m/s" read as the order's "5: #2" (contour 2, marked fifth)."""
+    """ "5: #2 at 0.347 m/s" read as the order's "5: #2" (contour 2, marked fifth)."""
     from mmdesigner.panels.job import slower_text
 
     s = {"order": [3, 2, 0], "v_const_m_s": 0.53, "v_const_by_contour_m_s": [0.53, 0.347, 0.4]}
