@@ -20,6 +20,7 @@ The machine is shared: the load average is printed at the start and at the end.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import time
@@ -54,6 +55,8 @@ def cruise_deviation(res) -> tuple[float, float]:
     lvl = res.plan.v_const
     at = np.abs(res.traj.spot_speed - lvl) < 1e-9 * lvl
     win = np.convolve(at, np.ones(WINDOW + 1), "valid") == WINDOW + 1
+    if not np.any(win):  # slowed all along: no cruise to measure
+        return math.nan, 0.0
     return float(np.max(np.abs(v[win] / lvl - 1))), float(win.mean())
 
 
@@ -115,11 +118,17 @@ def spike_line() -> Contour:
     return Contour(np.array(pts))
 
 
-def cusp_table(robot) -> None:
-    print("\n1b. a 5° cusp at 4 m/s (knots at the ends: the micro draws the spike), timing spot")
+def cusp_table(robot, drives: str) -> None:
+    """``drives``: "ideal" (no jerk or torque-rate limits, docs/method.md's table) or the
+    robot file's limits ("default": from 4 m/s the arm cannot brake into the dip within the
+    line under 2000 rad/s³, and the slow-down spans all of it)."""
+    print(f"\n1b. a 5° cusp at 4 m/s (knots at the ends: the micro draws the spike), timing spot, "
+          f"{drives} drives")  # fmt: skip
     c = spike_line()
+    ideal = {"jerk_limit_rad_s3": None, "torque_rate_limit_Nm_s": None}
     for limit in (False, True):
-        p = Params.defaults(robot, speed_cap_m_s=4.0, voltage_limit=limit)
+        p = Params.defaults(robot, speed_cap_m_s=4.0, voltage_limit=limit,
+                            **(ideal if drives == "ideal" else {}))  # fmt: skip
         r = run(Design(c, p, knots_s=(0.0, c.length)), robot)
         if limit:
             s = r.summary
@@ -132,8 +141,12 @@ def cusp_table(robot) -> None:
                   f"{b * 1e3:.0f} mm to {span['min_share'] * 100:.1f} % of v_const at "
                   f"{tuple(span['at_mm'])} mm, {s['slowdown_rounds']} round(s), "
                   f"{s['duration_s']:.4f} s, status {r.status}")  # fmt: skip
-            dev, _ = cruise_deviation(r)
-            print(f"  cruise outside the slowed span: {dev * 100:.2f} % from v_const (measured)")
+            dev, share = cruise_deviation(r)
+            if share > 0:
+                print(f"  cruise outside the slowed span: {dev * 100:.2f} % from v_const "
+                      "(measured)")  # fmt: skip
+            else:
+                print("  no cruise at v_const: the slowed span is the whole line")
         else:  # the plan at v_const on the real scanner: its commands clipped at ±10 V
             sim = simulate(r.traj, robot, p.replace(voltage_limit=True).sim_options(),
                            target_at=c.at)  # fmt: skip
@@ -243,7 +256,8 @@ def main() -> None:
     print(f"load average at start: {load()}")
     run(Design(load_contour(ASSETS_DIR / "contours" / "paper_fig2.csv")), robot)  # compile
     timing_table(robot)
-    cusp_table(robot)
+    cusp_table(robot, "ideal")
+    cusp_table(robot, "default")
     dozen(robot)
     scaling(robot, (12, 50) if args.quick else (12, 50, 100, 200), args.repeat)
     print(f"\nload average at end: {load()}")
