@@ -114,7 +114,7 @@ def test_job_panel_says_the_order_in_a_line():
     text = job_html(s)
     assert "first #382, last #0" in text and "383 contours" in text
     # the levels are in marking order: the 381st and 383rd marked are contours 2 and 0
-    assert "2: #2 at 0.410 m/s, #0 at 0.420 m/s" in text
+    assert "2 contours, #2 at 0.410 m/s, #0 at 0.420 m/s" in text
     assert 'data-slower="2,0"' in text
     assert "→" not in text and "#200" not in text  # not every id
     assert len(text) < 3000
