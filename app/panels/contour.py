@@ -397,7 +397,6 @@ class ContourPanel(Panel):
             if bad is not None:
                 self.refused = (name, content)
                 raise ContourError(f"{name}: {bad}")
-            assert typed is not None
             self.next_placement, self.auto_in_force = typed, typed.offset_m is None
         else:
             check_geometry(contour, tab.robot)

@@ -17,8 +17,7 @@ from .base import status_html
 from .dualarm_base import K_COLORS, DualArm, DualArmPanel, series
 
 # the default grid's masses and stiffnesses: what the charts are labelled with before a study
-DEFAULT_MS = np.asarray(grid_values(DEFAULT_GRID, DualArmParams())[0])
-DEFAULT_KS = np.asarray(grid_values(DEFAULT_GRID, DualArmParams())[1])
+DEFAULT_MS, DEFAULT_KS = (np.asarray(v) for v in grid_values(DEFAULT_GRID, DualArmParams()))
 
 
 class DualArmStudyPanel(DualArmPanel):

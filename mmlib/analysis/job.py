@@ -987,9 +987,6 @@ def _alone(contour: Contour, params: Params, robot: RobotParams) -> tuple[float,
     return got.plan.duration, ""
 
 
-MOVE_STEPS = 20  # a rest-to-rest move's planning grid has at least this many steps
-
-
 def point_to_point(a: np.ndarray, b: np.ndarray, robot: RobotParams, step_m: float) -> float:
     """A rest-to-rest straight move of the arm from a to b, time-optimal under the torques and
     the drive limits (held on its sampled trajectory); NaN when it cannot be planned."""
@@ -997,16 +994,16 @@ def point_to_point(a: np.ndarray, b: np.ndarray, robot: RobotParams, step_m: flo
 
 
 def _move(a: np.ndarray, b: np.ndarray, robot: RobotParams, step_m: float) -> tuple[float, str]:
-    """:func:`point_to_point` and why when it is NaN. The grid is at most ``step_m`` and at
-    least :data:`MOVE_STEPS` steps along the move: a move shorter than a few steps has too few
-    points for the drive limits (a 0.79 mm move on a 1 mm grid cannot be planned), and a few
-    steps overstate a short move's time (5 mm: 0.094 s on a 1 mm grid, 0.044 s converged)."""
+    """:func:`point_to_point` and why when it is NaN. The grid is at most ``step_m`` and has
+    at least :data:`mmlib.stages.planner.MIN_GRID_STEPS` steps along the move (a 0.79 mm move
+    on a 1 mm grid had too few points for the drive limits; 5 mm took 0.094 s on it, 0.044 s
+    converged)."""
     length = float(np.linalg.norm(b - a))
     if length < 1e-6:
         return 0.0, ""
     line = Contour(np.vstack([a, b]))
     spline = unsplit(line)
-    pd, _st, msg = path_dynamics(spline, robot.macro, min(step_m, length / MOVE_STEPS))
+    pd, _st, msg = path_dynamics(spline, robot.macro, step_m)
     if pd is None:
         return math.nan, msg or "no path dynamics"
     plan = _optimal(pd, robot, None)

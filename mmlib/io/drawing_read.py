@@ -206,9 +206,11 @@ def read_svg(data: bytes, tol_m: float, max_points: int, unit_m: float | None) -
     at the drawing's size, ``unit_m`` an override of one user unit's size."""
     import svgelements as se
 
-    root = _svg_root_attrs(data)
-    data, sized = _sized_root(data, drop_size=unit_m is not None)
-    data, undisplayed = _symbols_as_definitions(data)
+    tree = _svg_tree(data)  # parsed once: its size and symbols set, then handed on as bytes
+    root = {k: v for k, v in tree.attrib.items() if isinstance(k, str)}
+    sized = _sized_root(tree, drop_size=unit_m is not None)
+    undisplayed = _symbols_as_definitions(tree)
+    data = _tostring(tree)
     if unit_m is not None:  # the user units are what the override says: no viewport scale
         unit, why = (
             unit_m,
@@ -245,28 +247,30 @@ def read_svg(data: bytes, tol_m: float, max_points: int, unit_m: float | None) -
     return Drawing(tuple(paths), unit, why, tuple(skipped.items()), y_down=True, user_unit_m=user)
 
 
-def _svg_root_attrs(data: bytes) -> dict[str, str]:
+def _svg_tree(data: bytes):
     from lxml import etree
 
-    root = etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False, huge_tree=False))
-    return {k: v for k, v in root.attrib.items() if isinstance(k, str)}
+    return etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False, huge_tree=False))
 
 
-def _sized_root(data: bytes, drop_size: bool) -> tuple[bytes, tuple[float, float] | None]:
-    """The SVG with its root's width and height in px as CSS reads them (exact: 96 px/in), and
-    those sizes (None: not given). A missing width or height (or a percentage, which a file has
+def _tostring(root) -> bytes:
+    from lxml import etree
+
+    return etree.tostring(root)
+
+
+def _sized_root(root, drop_size: bool) -> tuple[float, float] | None:
+    """Sets the SVG root's width and height in px as CSS reads them (exact: 96 px/in), and
+    returns those sizes (None: not given). A missing width or height (or a percentage, which a file has
     nothing to be a percentage of) follows the other through the viewBox's aspect ratio;
     neither given: the viewBox's size in px, as a browser shows such a file in an <img>.
     ``drop_size``: both removed (the user units are the override's)."""
-    from lxml import etree
-
-    root = etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False))
     w, h = _css_px(root.get("width")), _css_px(root.get("height"))
     vb = _viewbox(root.get("viewBox"))
     for key in ("width", "height"):
         root.attrib.pop(key, None)
     if drop_size or (w is None and h is None):
-        return etree.tostring(root), None
+        return None
     if vb is not None:
         wpx = w[0] if w is not None else h[0] * vb[0] / vb[1]  # type: ignore[index]
         hpx = h[0] if h is not None else wpx * vb[1] / vb[0]
@@ -275,7 +279,7 @@ def _sized_root(data: bytes, drop_size: bool) -> tuple[bytes, tuple[float, float
         hpx = h[0] if h is not None else 100.0
     root.set("width", repr(wpx))
     root.set("height", repr(hpx))
-    return etree.tostring(root), (wpx, hpx)
+    return wpx, hpx
 
 
 _SVG_SHAPES = ("path", "rect", "circle", "ellipse", "line", "polyline", "polygon")
@@ -283,21 +287,20 @@ _SVG_SHAPES = ("path", "rect", "circle", "ellipse", "line", "polyline", "polygon
 _SVG_DEFINITIONS = ("defs", "symbol", "clipPath", "mask", "marker", "pattern")
 
 
-def _symbols_as_definitions(data: bytes) -> tuple[bytes, int]:
-    """The SVG with each ``<symbol>`` moved into a ``<defs>`` (a symbol is drawn only where a
+def _symbols_as_definitions(root) -> int:
+    """Moves each ``<symbol>`` of the SVG into a ``<defs>`` (a symbol is drawn only where a
     ``<use>`` places it, and svgelements drew it where it stands too: an unused one was
-    marked, a used one twice), and the count of shapes ``display: none`` hides (svgelements
-    leaves them out without a word)."""
+    marked, a used one twice); returns the count of shapes ``display: none`` hides
+    (svgelements leaves them out without a word)."""
     from lxml import etree
 
-    root = etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False))
     symbols = [el for el in root.iter() if _local(el) == "symbol"]
     if symbols:
         defs = etree.SubElement(root, f"{{{_SVG_NS}}}defs")
         for el in symbols:
             defs.append(el)  # (lxml moves an element appended elsewhere)
     undisplayed = sum(1 for el in root.iter() if _local(el) in _SVG_SHAPES and _undisplayed(el))
-    return (etree.tostring(root) if symbols else data), undisplayed
+    return undisplayed
 
 
 _SVG_NS = "http://www.w3.org/2000/svg"
